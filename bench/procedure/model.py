@@ -22,6 +22,10 @@ class Header(BaseModel):
     acceptance: list[Literal["sweep", "orientation", "warmup"]] = Field(
         default_factory=list,
         description="which acceptance limits of the unit type apply to this procedure's data")
+    characterization: list[Literal["scale_factor", "noise", "bias_temperature", "warmup", "repeatability",
+                                   "thermal_model"]] = Field(
+        default_factory=list,
+        description="which data-sheet parameters (IEEE Std 647) this procedure's data measures")
 
 
 class ProcedureFile(BaseModel):
