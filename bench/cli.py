@@ -28,6 +28,7 @@ COMMANDS = (
     "bench.commands.recover",
     "bench.commands.fit",
     "bench.commands.sensors",
+    "bench.commands.datasheet",
     "bench.commands.apply",
     "bench.commands.report",
     "bench.commands.compare",

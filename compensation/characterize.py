@@ -11,12 +11,22 @@ from compensation.datasheet import Characterization, CharacterizedRun, Parameter
 CHARACTERIZATIONS: dict[str, Characterization] = {}
 
 
-def characterize(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> list[Parameter]:
+class CharacterizationError(ValueError):
+    """The runs cannot give a characterization's parameters; the message names the run and what is
+    missing (a data sheet never shows a made-up number)."""
+
+
+def characterize_each(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> tuple[list[Parameter], list[str]]:
     """Every data-sheet parameter the runs measure: (run, its procedure's tags) pairs in, the
-    parameters in the order of the tags' registration out."""
-    parameters = []
+    parameters in the order of the tags' registration out, and one note per characterization that
+    could not give its parameters (the others still do)."""
+    parameters, notes = [], []
     for tag, analysis in CHARACTERIZATIONS.items():
         tagged = [run for run, tags in runs if tag in tags]
-        if tagged:
+        if not tagged:
+            continue
+        try:
             parameters += analysis(tagged)
-    return parameters
+        except CharacterizationError as e:
+            notes.append(f"{tag}: {e}")
+    return parameters, notes

@@ -23,6 +23,7 @@ from compensation.schema import META_BENCH, META_UNIT
 from reports import analysis, sections
 from reports.content import Calibration, ReportContent
 from reports.coverage import run_coverage
+from reports.datasheet import DataSheet, data_sheet
 from reports.judging import requirement_rows
 from reports.measuring import RunMeasurements, measure_run
 from reports.pdf import STYLE, Document
@@ -48,6 +49,7 @@ class ReportOutcome:
     spec_sha256: str = ""                     # of the unit-types file judged with
     fitted_runs: tuple[str, ...] = ()         # run folders whose recordings fitted the calibration
     verification_runs: tuple[str, ...] = ()   # run folders judged
+    datasheet: DataSheet = DataSheet((), ())  # the unit's characterized parameters
 
     @property
     def requirements(self) -> list[tuple[str, float, float, Verdict]]:
@@ -83,7 +85,7 @@ def write_report(run_dirs: list[Path], calibration: Path | None, out: Path, *,
                          spec_version=content.unit_type.spec_version,
                          decision_rule=content.unit_type.decision_rule.rule, spec_sha256=sha256(inputs.unit_types_path),
                          fitted_runs=content.fitted_runs,
-                         verification_runs=content.verification_runs)
+                         verification_runs=content.verification_runs, datasheet=content.datasheet)
 
 
 def read_inputs(run_dirs: list[Path], calibration: Path | None, unit_types: Path | None = None) -> ReportInputs:
@@ -165,7 +167,7 @@ def build_content(inputs: ReportInputs, *, operator: str, station: str | None, i
         operator=operator, station=_station(runs, station), software=software, analyses=analyses,
         calibration=cal, comparison=comparison, requirements=tuple(rows), missing=tuple(missing),
         notes=_notes(runs, cal, measured), traced=traced, coverage=coverage, fitted_runs=tuple(sorted(fitted)),
-        measurements=measured)
+        measurements=measured, datasheet=data_sheet(runs, spec))
 
 
 def fitted_runs(runs: list[Run], cal: Calibration | None) -> frozenset[str]:

@@ -7,6 +7,7 @@ from pathlib import Path
 import compensation as comp
 from reports.analysis import ModelComparison, RunAnalysis
 from reports.coverage import RunCoverage
+from reports.datasheet import DataSheet
 from reports.measuring import RunMeasurements
 from reports.runs import TracedFile
 from reports.unit_types import UnitType
@@ -42,6 +43,7 @@ class ReportContent:
     coverage: tuple[RunCoverage, ...]      # each run's planned segments against its recorded data
     fitted_runs: tuple[str, ...]           # runs whose recordings fitted the calibration: never judged
     measurements: dict[str, RunMeasurements]   # run name -> its judged values and self-check
+    datasheet: DataSheet = DataSheet((), ())   # the unit's characterized parameters (IEEE Std 647)
 
     @property
     def processing(self) -> comp.Processing:

@@ -75,6 +75,7 @@ class Run:
     setup: SetupUncertainty               # standard uncertainties of the setup, for the acceptance budgets
     setup_recorded: tuple[str, ...]       # the fields of `setup` the recording states (the rest: defaults)
     images: tuple[ThermalImage, ...] = ()  # thermal camera images attached to the run (bench attach)
+    characterization: tuple[str, ...] = ()  # data-sheet tags the procedure declares: scale_factor, noise, ...
 
     @property
     def name(self) -> str:
@@ -124,19 +125,22 @@ def read_run(folder: Path) -> Run:
         setup, recorded = SetupUncertainty.from_bench_metadata(frame.attrs["metadata"].get(META_BENCH, {}))
     except ValueError as e:
         raise RunFolderError(f"{folder}: metadata record bench: {e}") from None
-    return Run(folder=folder, acceptance=_acceptance(folder, frame.attrs["metadata"]), files=tuple(files),
+    metadata = frame.attrs["metadata"]
+    return Run(folder=folder, acceptance=_declared(folder, metadata, "acceptance"),
+               characterization=_declared(folder, metadata, "characterization"), files=tuple(files),
                frame=frame, started_s=started, ended_s=ended,
                duration_scale=_duration_scale(folder, frame.attrs["metadata"]),
                progress=_progress(folder / JOURNAL, records), setup=setup, setup_recorded=recorded, images=images,
                notes=tuple(str(w.message) for w in caught if issubclass(w.category, comp.LoadWarning)))
 
 
-def _acceptance(folder: Path, metadata: dict) -> tuple[str, ...]:
-    """Scopes from the recording's procedure record, else from the procedure copy in the folder."""
-    declared = metadata.get(META_PROCEDURE, {}).get("acceptance")
+def _declared(folder: Path, metadata: dict, key: str) -> tuple[str, ...]:
+    """A list the procedure header declares (`acceptance` scopes, `characterization` tags), from the
+    recording's procedure record, else from the procedure copy in the folder."""
+    declared = metadata.get(META_PROCEDURE, {}).get(key)
     if declared is None and (folder / PROCEDURE_COPY).exists():
         header = (yaml.safe_load((folder / PROCEDURE_COPY).read_text()) or {}).get("procedure", {})
-        declared = ",".join(header.get("acceptance", []))
+        declared = ",".join(header.get(key, []))
     return tuple(s.strip() for s in (declared or "").split(",") if s.strip())
 
 

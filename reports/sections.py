@@ -14,6 +14,7 @@ from reports import evidence, plots, thermal
 from reports.analysis import RunAnalysis
 from reports.content import ReportContent
 from reports.coverage import RunCoverage
+from reports.datasheet import u_text
 from reports.numbers import DASH, num, percent
 from reports.pdf import Column, Document
 from reports.runs import Run
@@ -35,6 +36,7 @@ def _utc(t_s: float) -> str:
 def write_all(doc: Document, c: ReportContent) -> None:
     identification(doc, c)
     verdict(doc, c)
+    datasheet(doc, c)
     signatures(doc, c)
     doc.new_page()
     evidence.run_roles(doc, c)
@@ -109,6 +111,26 @@ def verdict(doc: Document, c: ReportContent) -> None:
     rule = c.unit_type.decision_rule
     doc.paragraph(f"Decision rule (spec {c.unit_type.spec_version}): {decision_rule(rule.rule, rule.stated_risk)}",
                   size=7.5)
+
+
+def datasheet(doc: Document, c: ReportContent) -> None:
+    """The data sheet after the verdict: what the unit is, beside whether it is accepted."""
+    sheet = c.datasheet
+    if not sheet.rows and not sheet.notes:
+        return
+    doc.heading("Data sheet (IEEE Std 647)")
+    rows = [[f"{r.parameter.name} [{r.parameter.unit}]", f"{r.parameter.value:.4g}", u_text(r.parameter),
+             r.limit.describe() if r.limit else DASH, r.conformity_text, r.parameter.method,
+             f"{r.parameter.procedure}: {', '.join(r.parameter.runs)}"] for r in sheet.rows]
+    colors = {n: VERDICT_COLORS[r.conformity] for n, r in enumerate(sheet.rows)
+              if r.conformity is not None and r.conformity != Verdict.PASS}
+    doc.table([Column("parameter", 0.2), Column("value", 0.07, "right"), Column("U (k=2)", 0.07, "right"),
+               Column("spec limit", 0.08), Column("conformity", 0.1), Column("method", 0.3),
+               Column("procedure: run", 0.18)], rows, colors=colors, size=6)
+    for note in sheet.notes:
+        doc.paragraph(f"Not measured: {note}", size=7.5, color=VERDICT_COLORS["INCOMPLETE"])
+    doc.paragraph("The data sheet characterizes the unit; the verdict above is the specification's requirements "
+                  "alone. Conformity to a data-sheet limit follows the same decision rule.", size=7.5)
 
 
 def measurand(doc: Document, c: ReportContent) -> None:

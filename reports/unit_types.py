@@ -159,6 +159,31 @@ class RequirementSpec(_Spec):
         return text + (f" (IEEE Std 647: {ieee})" if ieee else "")
 
 
+class DataSheetLimit(_Spec):
+    """A data-sheet parameter's specified bound(s), in the parameter's own unit: `max`, `min` (both: a
+    range) or `max_abs` (a magnitude, e.g. a temperature coefficient of either sign)."""
+    max: float | None = None
+    min: float | None = None
+    max_abs: float | None = Field(None, gt=0)
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> "DataSheetLimit":
+        if self.max_abs is not None and (self.max is not None or self.min is not None):
+            raise ValueError("give max_abs, or min and/or max, not both")
+        if self.max_abs is None and self.max is None and self.min is None:
+            raise ValueError("a limit needs max, min or max_abs")
+        if self.max is not None and self.min is not None and self.min >= self.max:
+            raise ValueError(f"min {self.min} is not below max {self.max}")
+        return self
+
+    def describe(self) -> str:
+        if self.max_abs is not None:
+            return f"|x| <= {self.max_abs:g}"
+        if self.min is not None and self.max is not None:
+            return f"{self.min:g} ... {self.max:g}"
+        return f"<= {self.max:g}" if self.max is not None else f">= {self.min:g}"
+
+
 class UnitType(_Spec):
     name: str = ""
     spec_version: str = Field(pattern=r"^\d+(\.\d+)*$")
@@ -166,6 +191,7 @@ class UnitType(_Spec):
     measurand: Measurand
     decision_rule: DecisionRule
     requirements: tuple[RequirementSpec, ...] = Field(min_length=1)
+    datasheet: dict[str, DataSheetLimit] = {}   # data-sheet key -> its limit; the rest: reported, not specified
 
 
 def load_unit_types(path: Path | None = None) -> dict[str, UnitType]:

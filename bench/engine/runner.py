@@ -22,7 +22,7 @@ from bench.engine.step_log import StepLog
 from bench.engine.twin_state import TwinKeeper
 from bench.exit_codes import ExitCode
 from bench.procedure.model import Procedure, Step
-from bench.recording.recorder import Recorder, RecordingFailed
+from bench.recording.recorder import Recorder, RecordingFailed, chunk_age_s
 from bench.steps import KINDS
 from compensation import schema
 from compensation.calibration import software_version
@@ -93,7 +93,8 @@ class Runner:
             schema.META_PROCEDURE: {"name": self.procedure.header.name,
                                     "version": self.procedure.header.version,
                                     "sha256": self.procedure.sha256, "file": str(self.procedure.path),
-                                    "acceptance": ",".join(self.procedure.header.acceptance)},
+                                    "acceptance": ",".join(self.procedure.header.acceptance),
+                                    "characterization": ",".join(self.procedure.header.characterization)},
             schema.META_BENCH: {"station": cfg.station, "config_sha256": self.session.loaded.sha256,
                                 "site_latitude_deg": str(cfg.site.latitude_deg),
                                 "fixture_tilt_deg": str(cfg.site.fixture_tilt_deg),
@@ -157,7 +158,8 @@ class Runner:
     def _execute(self, first: int, restore: tuple[Step, ...]) -> RunOutcome:
         path = run_folder.next_recording(self.run_dir)
         attachments = [self.run_dir / run_folder.PROCEDURE_COPY, self.run_dir / run_folder.CONFIG_COPY]
-        with Recorder(path, metadata=self._metadata(), attachments=attachments, tee=self.tee) as recorder:
+        with Recorder(path, metadata=self._metadata(), attachments=attachments, tee=self.tee,
+                      chunk_age_s=chunk_age_s(self.session.clock.speed)) as recorder:
             acquisition = Acquisition(self.session, recorder, self.config.poll_interval_s)
             self.step_log = StepLog(self.journal, acquisition, recorder)
             twin = TwinKeeper(self.session, self.run_dir)

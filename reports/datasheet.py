@@ -1,0 +1,68 @@
+"""The report's data sheet (IEEE Std 647): every parameter the unit's runs characterize, each with
+its expanded uncertainty, the unit type's limit where it specifies one, and its conformity to that
+limit by the spec's decision rule.
+
+The data sheet characterizes the unit; the acceptance verdict stays the spec's requirements alone,
+so a new characterization can never move a verdict without a new spec version. A characterization
+that cannot give its parameters from the runs at hand says why in a note instead.
+"""
+
+import math
+from dataclasses import dataclass
+
+from compensation.characterize import characterize_each
+from compensation.datasheet import CharacterizedRun, Parameter
+from reports.runs import Run
+from reports.unit_types import DataSheetLimit, UnitType
+from reports.verdict import Verdict, judge
+
+NOT_SPECIFIED = "reported, not specified"
+
+
+@dataclass(frozen=True)
+class DataSheetRow:
+    parameter: Parameter
+    limit: DataSheetLimit | None
+    conformity: Verdict | None        # None: the unit type specifies no limit for it
+
+    @property
+    def conformity_text(self) -> str:
+        return NOT_SPECIFIED if self.conformity is None else str(self.conformity)
+
+
+@dataclass(frozen=True)
+class DataSheet:
+    rows: tuple[DataSheetRow, ...]
+    notes: tuple[str, ...]            # characterizations that could not give their parameters, and why
+
+
+def data_sheet(runs: list[Run], spec: UnitType) -> DataSheet:
+    """The unit's data sheet from every run whose procedure declares a characterization."""
+    tagged = [(CharacterizedRun(r.name, r.procedure.get("name", "?"), r.frame), r.characterization)
+              for r in runs if r.characterization]
+    parameters, notes = characterize_each(tagged)
+    rows = tuple(DataSheetRow(p, spec.datasheet.get(p.key), conformity(p, spec.datasheet.get(p.key),
+                                                                        spec.decision_rule.rule))
+                 for p in parameters)
+    return DataSheet(rows, tuple(notes))
+
+
+def conformity(p: Parameter, limit: DataSheetLimit | None, rule: str) -> Verdict | None:
+    """The parameter against its limit under the decision rule; the worst side of a range decides."""
+    if limit is None:
+        return None
+    if limit.max_abs is not None:
+        return judge(abs(p.value), p.u_k2, limit.max_abs, rule)
+    sides = []
+    if limit.max is not None:
+        sides.append(judge(p.value, p.u_k2, limit.max, rule))
+    if limit.min is not None:   # value >= min is -value <= -min
+        sides.append(judge(-p.value, p.u_k2, -limit.min, rule))
+    return next((v for v in _WORST_FIRST if v in sides), Verdict.PASS)
+
+
+_WORST_FIRST = (Verdict.INCOMPLETE, Verdict.FAIL, Verdict.CONDITIONAL_FAIL, Verdict.CONDITIONAL_PASS)
+
+
+def u_text(p: Parameter) -> str:
+    return "not evaluated" if math.isnan(p.u_k2) else f"{p.u_k2:.3g}"
