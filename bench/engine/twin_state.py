@@ -4,7 +4,7 @@ A twin restarted after a kill continues the world as it was a moment before, com
 the kill cut included (the gyro switched on, a new set point, a table half-way): real instruments
 go on like that while the bench software is down. The world is saved every SAVE_WALL_S and at once
 after a command; the file keeps the saves of the last KEEP_WALL_S, because a kill loses the
-recording's last chunk (up to two wall seconds): the resumed twin starts from the newest save the
+recording's last chunk (up to two bench seconds, at least 0.05 wall s): the resumed twin starts from the newest save the
 recording still covers, so bench time neither goes back nor jumps over unrecorded time. Written
 atomically: a kill mid-write leaves the previous file.
 """

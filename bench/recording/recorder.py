@@ -27,6 +27,8 @@ from compensation.schema import EVENT_KINDS, META_GYRO, PROFILE, RECORDER_LIBRAR
 
 log = logging.getLogger(__name__)
 
+CHUNK_AGE_BENCH_S = 2.0       # bench s an open chunk may hold: what a kill -9 loses at most ...
+MIN_CHUNK_AGE_WALL_S = 0.05    # ... but no more than about 20 fsync'd chunks per wall s
 COMPRESSION = CompressionType.ZSTD  # ~0.2 ms per 256 KiB chunk here; the recovery writes it too
 LIBRARY = RECORDER_LIBRARY
 DERIVED_TOPICS = ("/gyro/samples", "/gyro/rate")  # written only through `gyro_samples`
@@ -128,6 +130,14 @@ class _RateIntegrator:
         rates = sums * (self._weight_arcsec / interval_s)
         return [{"t": float(t_s[e]), "uptime_s": float(uptime_s[e]), "rate_dph": float(r),
                  "interval_s": interval_s} for e, r in zip(ends, rates, strict=True)]
+
+
+def chunk_age_s(speed: float) -> float:
+    """Wall s a chunk may stay open on a bench clock running `speed` times wall time: two bench
+    seconds, so a kill -9 of an accelerated twin loses about as little of the run as one of a real
+    bench (2 wall s at 1000x would be over half an hour of bench time); never above 2 wall s, which
+    the twin's kept saves outlast (bench/engine/twin_state.py)."""
+    return min(CHUNK_AGE_BENCH_S, max(MIN_CHUNK_AGE_WALL_S, CHUNK_AGE_BENCH_S / speed))
 
 
 class Recorder:
