@@ -115,7 +115,7 @@ def test_bench_history_prints_the_units_nights_coefficients_and_what_moved(tmp_p
     out = capsys.readouterr().out
     assert "unit RL16-0042 (RL-16): 2 night(s)" in out
     assert "K1 [deg/h/degC]" in out and "0.12" in out
-    assert "MOVED since the last calibration: K1 0.06 -> 0.12 (since 2026-01-01T22:00:00Z)" in out
+    assert "MOVED: K1 0.06 -> 0.12 (since 2026-01-01T22:00:00Z)" in out
     assert "nightly:completed" in out
 
 
@@ -139,3 +139,51 @@ def test_the_csv_export_has_one_row_per_night_with_coefficients_verdicts_and_fla
     assert [float(r["K1 [deg/h/degC]"]) for r in rows] == [0.06, 0.12]
     assert rows[0]["flags"] == "" and rows[1]["flags"].startswith("K1 0.06 -> 0.12")
     assert float(rows[1]["comp_drift_dph"]) == 0.03
+
+
+def _with_sheet(n: H.NightRecord, night_id: int, repeatability: float, u: float | None) -> H.NightRecord:
+    sheet = (H.DataSheetRecord("turn_on_repeatability_dph", "turn-on repeatability", repeatability, "deg/h", u,
+                               "1-sigma of settled biases across switch-ons"),)
+    return H.NightRecord(**{**n.__dict__, "datasheet": sheet, "id": night_id})
+
+
+def test_a_nights_data_sheet_is_stored_and_read_back(tmp_path):
+    with H.History(tmp_path / "h.sqlite") as h:
+        written = _with_sheet(night(1), None, 0.004, None)
+        night_id = h.record_night(written)
+        [read] = h.nights("RL16-0042")
+    assert read.datasheet == written.datasheet and night_id == read.id
+
+
+def test_a_data_sheet_parameter_that_moved_by_more_than_the_combined_uncertainty_is_flagged():
+    nights = [_with_sheet(night(1), 1, 0.004, 0.001), _with_sheet(night(2), 2, 0.0052, 0.001),   # 1.2e-3 < 1.41e-3
+              _with_sheet(night(3), 3, 0.0080, 0.001)]                                          # 2.8e-3 > 1.41e-3
+    moved = [c for c in H.changes(nights, H.Thresholds()) if c.quantity.startswith("data sheet")]
+    assert [(c.night_id, c.previous, c.current) for c in moved] == [(3, 0.0052, 0.0080)]
+
+
+def test_bench_history_shows_the_data_sheet_night_by_night_and_what_moved(tmp_path, capsys):
+    db = tmp_path / "h.sqlite"
+    with H.History(db) as h:
+        h.record_night(_with_sheet(night(1), None, 0.004, 0.001))
+        h.record_night(_with_sheet(night(2), None, 0.009, 0.001))
+    assert cli_main(["history", "RL16-0042", "--db", str(db), "--csv", str(tmp_path / "t.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "data sheet: turn_on_repeatability_dph 0.004 ± 0.001 deg/h" in out
+    assert "MOVED: data sheet: turn-on repeatability 0.004 -> 0.009 (since 2026-01-01T22:00:00Z)" in out
+    header = (tmp_path / "t.csv").read_text().splitlines()[0]
+    assert "datasheet turn_on_repeatability_dph [deg/h]" in header
+    assert "datasheet turn_on_repeatability_dph U [deg/h]" in header
+
+
+def test_a_schema_2_history_gains_the_data_sheet_table_on_open(tmp_path):
+    import sqlite3
+    path = tmp_path / "h.sqlite"
+    with H.History(path) as h:
+        h.record_night(night(1))
+    db = sqlite3.connect(path)
+    db.executescript("DROP TABLE datasheet; PRAGMA user_version=2;")
+    db.close()
+    with H.History(path) as h:
+        h.record_night(_with_sheet(night(2), None, 0.004, 0.001))
+        assert [len(n.datasheet) for n in h.nights("RL16-0042")] == [0, 1]

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from bench.exit_codes import ExitCode
+from bench.nightly.history import DATASHEET_PREFIX
 
 
 def add_parser(sub) -> None:
@@ -63,7 +64,8 @@ def run(args) -> int:
 
 def format_timeline(rows: list[dict]) -> list[str]:
     """A fixed-width table: one line per night, flags and messages indented below it."""
-    coef = [k for k in rows[0] if "[" in k and "stderr" not in k]
+    coef = [k for k in rows[0] if "[" in k and "stderr" not in k and not k.startswith(DATASHEET_PREFIX)]
+    sheet = [k for k in rows[0] if k.startswith(DATASHEET_PREFIX) and " U [" not in k]
     head = ["started (UTC)", "verdict", "model", "promoted", "raw drift [deg/h]", "comp drift [deg/h]", *coef]
     body = [[r["started_utc"], r["verdict"], r["model"], r["promoted"], _num(r["raw_drift_dph"]),
              _num(r["comp_drift_dph"]), *(_num(r[k]) for k in coef)] for r in rows]
@@ -72,9 +74,19 @@ def format_timeline(rows: list[dict]) -> list[str]:
     for r, cells in zip(rows, body, strict=True):
         lines.append("  ".join(str(x).ljust(w) for x, w in zip(cells, widths, strict=True)).rstrip())
         lines.append(f"    runs: {r['runs'] or '-'}; {r['message']}")
+        measured = [_sheet_value(r, k) for k in sheet if r[k] is not None]
+        if measured:
+            lines.append(f"    data sheet: {'; '.join(measured)}")
         if r["flags"]:
-            lines.append(f"    MOVED since the last calibration: {r['flags']}")
+            lines.append(f"    MOVED: {r['flags']}")
     return lines
+
+
+def _sheet_value(row: dict, column: str) -> str:
+    """`key value ± U unit` of a data-sheet column ("datasheet KEY [unit]")."""
+    key, unit = column.removeprefix(DATASHEET_PREFIX).rsplit(" [", 1)
+    u = row[f"{DATASHEET_PREFIX}{key} U [{unit}"]
+    return f"{key} {_num(row[column])}" + (f" ± {_num(u)}" if u is not None else "") + f" {unit.rstrip(']')}"
 
 
 def _num(value) -> str:

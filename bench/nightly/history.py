@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-SCHEMA_VERSION = 2   # 2: signatures of conditional results (created on open; 1 migrates in place)
+SCHEMA_VERSION = 3   # 2: signatures of conditional results; 3: data sheets (created on open; older migrate in place)
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS units (
     serial TEXT PRIMARY KEY, unit_type TEXT NOT NULL, first_seen_utc TEXT NOT NULL);
@@ -34,6 +34,9 @@ CREATE TABLE IF NOT EXISTS coefficients (
 CREATE TABLE IF NOT EXISTS requirements (
     night_id INTEGER NOT NULL REFERENCES nights(id), name TEXT NOT NULL, limit_value REAL,
     measured REAL, verdict TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS datasheet (
+    night_id INTEGER NOT NULL REFERENCES nights(id), key TEXT NOT NULL, name TEXT NOT NULL, value REAL NOT NULL,
+    unit TEXT NOT NULL, u_k2 REAL, method TEXT NOT NULL, PRIMARY KEY (night_id, key));
 CREATE TABLE IF NOT EXISTS signatures (
     report_id TEXT PRIMARY KEY, verdict TEXT NOT NULL, decision TEXT NOT NULL, signed_by TEXT NOT NULL,
     signed_utc TEXT NOT NULL, reason TEXT NOT NULL, summary_sha256 TEXT NOT NULL);
@@ -76,6 +79,16 @@ class RequirementRecord:
 
 
 @dataclass(frozen=True)
+class DataSheetRecord:
+    key: str
+    name: str
+    value: float
+    unit: str
+    u_k2: float | None              # expanded uncertainty (k = 2); None: not evaluated
+    method: str
+
+
+@dataclass(frozen=True)
 class NightRecord:
     """One nightly calibration of one unit, as stored."""
 
@@ -92,6 +105,7 @@ class NightRecord:
     report_path: str | None = None
     report_id: str | None = None
     requirements: tuple[RequirementRecord, ...] = ()
+    datasheet: tuple[DataSheetRecord, ...] = ()
     id: int | None = None           # set when read back
 
 
@@ -120,10 +134,10 @@ class Thresholds:
 @dataclass(frozen=True)
 class Change:
     night_id: int
-    quantity: str                   # coefficient name, "raw drift" or "compensated drift"
+    quantity: str                   # coefficient name, "raw drift", "compensated drift" or a data-sheet parameter
     previous: float
     current: float
-    since_utc: str                  # when the compared calibration was made
+    since_utc: str                  # when the compared calibration (data sheet: the earlier night) was made
 
     def describe(self) -> str:
         return f"{self.quantity} {self.previous:.4g} -> {self.current:.4g} (since {self.since_utc})"
@@ -143,7 +157,7 @@ class History:
         self._db.execute("PRAGMA synchronous=FULL")   # a committed night survives a power cut
         self._db.execute("PRAGMA foreign_keys=ON")
         version = self._db.execute("PRAGMA user_version").fetchone()[0]
-        if version not in (0, 1, SCHEMA_VERSION):
+        if not 0 <= version <= SCHEMA_VERSION:   # every older schema is this one's tables minus some
             raise RuntimeError(f"{self.path}: history schema version {version}, this software knows {SCHEMA_VERSION}")
         if version != SCHEMA_VERSION:
             self._db.executescript(f"BEGIN IMMEDIATE; {SCHEMA} PRAGMA user_version={SCHEMA_VERSION}; COMMIT;")
@@ -183,6 +197,9 @@ class History:
             db.executemany("INSERT INTO requirements VALUES (?, ?, ?, ?, ?)",
                            [(night_id, q.name, metric_or_none(q.limit), metric_or_none(q.measured), q.verdict)
                             for q in night.requirements])
+            db.executemany("INSERT INTO datasheet VALUES (?, ?, ?, ?, ?, ?, ?)",
+                           [(night_id, d.key, d.name, d.value, d.unit, metric_or_none(d.u_k2), d.method)
+                            for d in night.datasheet])
             cal = night.calibration
             if cal is not None:
                 cal_id = db.execute(
@@ -239,6 +256,9 @@ class History:
             reqs = tuple(RequirementRecord(*r) for r in db.execute(
                 "SELECT name, limit_value, measured, verdict FROM requirements WHERE night_id = ?"
                 " ORDER BY rowid", (night_id,)))
+            sheet = tuple(DataSheetRecord(*r) for r in db.execute(
+                "SELECT key, name, value, unit, u_k2, method FROM datasheet WHERE night_id = ? ORDER BY rowid",
+                (night_id,)))
             cal = None
             c = db.execute("SELECT id, path, sha256, model, promoted, raw_drift_dph, comp_drift_dph"
                            " FROM calibrations WHERE night_id = ?", (night_id,)).fetchone()
@@ -250,7 +270,7 @@ class History:
             out.append(NightRecord(unit=row[1], unit_type=row[2], station=row[3], started_utc=row[4],
                                    ended_utc=row[5], verdict=row[6], message=row[7], night_dir=row[8],
                                    runs=runs, calibration=cal, report_path=row[9], report_id=row[10],
-                                   requirements=reqs, id=night_id))
+                                   requirements=reqs, datasheet=sheet, id=night_id))
         return out
 
 
@@ -265,8 +285,9 @@ def metric_or_none(value) -> float | None:
 
 def changes(nights: list[NightRecord], thresholds: Thresholds) -> list[Change]:
     """Coefficients and drifts of each calibrated night that moved beyond `thresholds` since the
-    last promoted calibration before it (the one in force when the night ran)."""
-    out: list[Change] = []
+    last promoted calibration before it (the one in force when the night ran), and data-sheet
+    parameters that moved since the night before by more than their combined uncertainty."""
+    out: list[Change] = datasheet_moves(nights)
     in_force: NightRecord | None = None
     for night in nights:
         cal = night.calibration
@@ -298,9 +319,28 @@ def _moved(night: NightRecord, before: NightRecord, th: Thresholds) -> list[Chan
     return found
 
 
+def datasheet_moves(nights: list[NightRecord]) -> list[Change]:
+    """Each data-sheet parameter against its last earlier night: moved when the difference exceeds
+    the combined expanded uncertainty of the two (sqrt(U1^2 + U2^2), k = 2). A parameter without U
+    cannot be said to have moved."""
+    found, last = [], {}
+    for night in nights:
+        for d in night.datasheet:
+            before = last.get(d.key)
+            if before is not None and d.u_k2 is not None and before[1].u_k2 is not None:
+                if abs(d.value - before[1].value) > math.hypot(d.u_k2, before[1].u_k2):
+                    found.append(Change(night.id, f"data sheet: {d.name}", before[1].value, d.value, before[0]))
+            last[d.key] = (night.started_utc, d)
+    return found
+
+
+DATASHEET_PREFIX = "datasheet "   # the timeline's data-sheet columns: "datasheet KEY [unit]", "... U [unit]"
+
+
 def timeline(nights: list[NightRecord], found: list[Change]) -> list[dict[str, object]]:
     """One row per night: what `bench history` prints and the CSV export holds."""
     names = sorted({(c.name, c.unit) for n in nights if n.calibration for c in n.calibration.coefficients})
+    sheet_keys = list(dict.fromkeys((d.key, d.unit) for n in nights for d in n.datasheet))
     rows = []
     for night in nights:
         cal = night.calibration
@@ -315,6 +355,11 @@ def timeline(nights: list[NightRecord], found: list[Change]) -> list[dict[str, o
             c = coefs.get(name)
             row[f"{name} [{unit}]"] = c.value if c else None
             row[f"{name} stderr [{unit}]"] = c.stderr if c else None
+        sheet = {d.key: d for d in night.datasheet}
+        for key, unit in sheet_keys:
+            d = sheet.get(key)
+            row[f"{DATASHEET_PREFIX}{key} [{unit}]"] = d.value if d else None
+            row[f"{DATASHEET_PREFIX}{key} U [{unit}]"] = d.u_k2 if d else None
         row["flags"] = "; ".join(ch.describe() for ch in found if ch.night_id == night.id)
         row["report_id"] = night.report_id or ""
         row["message"] = night.message

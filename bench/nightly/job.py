@@ -244,7 +244,10 @@ class NightlyJob:
             calibration=cal, report_path=str(report.path) if report else None,
             report_id=report.report_id if report else None,
             requirements=tuple(H.RequirementRecord(str(n), H.metric_or_none(lim), H.metric_or_none(meas), str(v))
-                               for n, lim, meas, v in (report.requirements if report else ())))
+                               for n, lim, meas, v in (report.requirements if report else ())),
+            datasheet=tuple(H.DataSheetRecord(r.parameter.key, r.parameter.name, r.parameter.value, r.parameter.unit,
+                                              H.metric_or_none(r.parameter.u_k2), r.parameter.method)
+                            for r in (report.datasheet.rows if report else ())))
 
     def _store_error(self, history: H.History, message: str) -> None:
         """Best effort: an ERROR night still belongs in the history (a failed promotion amended it)."""
