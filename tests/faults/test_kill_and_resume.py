@@ -22,7 +22,6 @@ from mcap.writer import Writer
 
 import compensation as comp
 from bench.config import load_bench_config
-from bench.engine.acquisition import MIN_POLL_WALL_S
 from bench.engine.journal import Journal
 from bench.engine.resume_point import ResumePoint, resume_point
 from bench.engine.session import BenchSession
@@ -42,6 +41,11 @@ from tests.conftest import REPO, UNIT, bench_cli, run_dirs, write_bench_config
 from tests.support.bench_runs import wait_for_step_done
 
 SPEED = 3000   # about 6 s of wall time for the 5 h procedure
+# The fit and verdict comparisons below assume a host that keeps up with 3000x: the twin's world goes on
+# while the runner is stalled (0.1 wall s is 300 bench s), so on a host at load 8 on 2 cores an
+# uninterrupted run was seen 8000 bench s longer than usual and its drift 0.064 deg/h (FAIL) instead of
+# about 0.039. Run this file on a quiet machine; a twin clock that stops while the runner works would
+# make it load-proof (not built).
 PROCEDURE = """\
 procedure: {name: kill_sweep, version: "0.1", unit_type: RL-16, acceptance: [sweep]}
 steps:
@@ -65,15 +69,17 @@ STEPS = 15
 MOVE_STEP = 2
 TABLE = "table: {move_timeout_s: 900}\n"   # bench s: the slow move (180 s) must not time out at 3000x
 # (step kind, index of the step the kill lands in, wall s into that step): a short step is killed as
-# it starts, a long one part-way through.
+# it starts, a long one part-way through. A record step cut part-way keeps its data (about 1200 bench s
+# here) and is done again whole, so that run holds 20 more minutes at -20 degC than the uninterrupted one:
+# another experiment, whose model (4) fit rightly moves (by about 3 standard errors, seen 3.0-3.5 in 3 of 3),
+# so its fit is not compared; "record" is cut as it starts, the same experiment as the uninterrupted run.
 KILLS = {"move": (MOVE_STEP, 0.02), "power_gyro": (3, 0.0), "set_temperature": (5, 0.0), "soak": (6, 0.3),
-         "record": (7, 0.4), "wait": (11, 0.08)}
+         "record": (7, 0.0), "record_part_way": (7, 0.4), "wait": (11, 0.08)}
+PART_WAY = "record_part_way"
 FIXED_LENGTH = ("warmup_+20", "plateau_-20", "plateau_+40", "plateau_+20")   # record steps
-RECORD_TOLERANCE = 0.02   # of a record step's samples: one redone after a kill on a loaded machine differs
-# by up to about 1.2 % (seen 1196 of 1210)
-# A soak lasts until stable: it sees the air in tolerance at chamber polls, MIN_POLL_WALL_S apart (150 bench s
-# at 3000x), so its end moves by whole polls, and a loaded host delays polls (seen 2.9 polls: 2248 vs 1816 s)
-SOAK_SLACK_S = 4 * SPEED * MIN_POLL_WALL_S
+# Step ends are load-dependent at 3000x (a wake-up 30 ms late is 90 bench s; a soak's stability is seen at
+# chamber polls, 150 bench s apart), in the uninterrupted run as in the resumed one: sample counts are
+# checked against each run's own plan and journal, never against the other run's.
 # |K resumed - K uninterrupted| in standard errors: the errors are block-sandwich ones over about ten
 # 1800 s blocks of this 5 h run, themselves uncertain by roughly a quarter; seen at most 1.12
 SE_TOLERANCE = 1.5
@@ -159,12 +165,6 @@ def _segment_counts(frame) -> dict[str, list[int]]:
     return counts
 
 
-def _comparable(label: str, counts: list[int]) -> int:
-    """A record step is done again whole: its last count. A soak lasts until stable: the ramp it
-    tags is split between the cut step and the one done again, so the sum."""
-    return counts[-1] if label in FIXED_LENGTH else sum(counts)
-
-
 def test_the_kill_lands_inside_the_step_of_its_kind(resumed):
     assert resumed["killed_rc"] == -signal.SIGKILL
     assert resumed["landed"] == KILLS[resumed["kind"]][0], "the step was done before the kill"
@@ -187,16 +187,46 @@ def test_bench_time_never_goes_back_across_the_recordings_of_a_resumed_run(resum
     assert second_start >= first_end, f"the resumed recording starts {first_end - second_start:.0f} s early"
 
 
-def test_the_resumed_run_has_the_uninterrupted_runs_segments_and_sample_counts(resumed, uninterrupted):
+def test_the_resumed_run_has_the_uninterrupted_runs_segments_in_order(resumed, uninterrupted):
     expected, got = _segment_counts(_load(uninterrupted)), _segment_counts(_load(resumed["run_dir"]))
     assert list(got) == list(expected)
-    per_s = 1.0 / float(np.median(np.diff(_load(uninterrupted)["time_s"])))   # samples per bench s
-    for label, (count,) in expected.items():
-        within = (dict(rel=RECORD_TOLERANCE) if label in FIXED_LENGTH else dict(abs=SOAK_SLACK_S * per_s))
-        assert _comparable(label, got[label]) == pytest.approx(count, **within), (label, got[label])
+
+
+def test_every_record_step_of_the_resumed_run_holds_its_planned_time_within_its_own_span(resumed):
+    """The record step the kill cut is done again whole: its last segment spans at least the planned
+    seconds (more if the run held: held time does not count) and no more than its step, from the step
+    before's end to its own."""
+    frame = _load(resumed["run_dir"])
+    done_t = {r["index"]: r["t"] for r in read_journal(resumed["run_dir"] / "journal.jsonl")
+              if r["event"] == "step_done"}
+    per_s = 1.0 / float(np.median(np.diff(frame["time_s"])))   # samples per bench s
+    for step in _planned_records(resumed["run_dir"]):
+        number = max(n for n, label in frame.attrs["segment_labels"].items() if label == step["segment"])
+        rows = frame["segment"] == number
+        span_s = done_t[step["index"]] - done_t[step["index"] - 1]
+        assert step["dwell_s"] * per_s - 2 <= int(rows.sum()) <= span_s * per_s + 2, (step, span_s)
+
+
+def _planned_records(run_dir: Path) -> list[dict]:
+    start = next(r for r in read_journal(run_dir / "journal.jsonl") if r["event"] == "run_start")
+    steps = [s for s in start["plan"] if s["kind"] == "record"]
+    assert [s["segment"] for s in steps] == list(FIXED_LENGTH)
+    return steps
+
+
+def test_a_record_step_cut_part_way_keeps_what_it_recorded_up_to_moments_before_the_kill(resumed):
+    """The recorder closes a chunk every two bench seconds (at least 0.05 wall s): a kill 0.4 wall s
+    (1200 bench s) into a record step leaves that step's data up to moments before it in the recording
+    (how much is up to the host: a starved runner records late)."""
+    if resumed["kind"] != PART_WAY:
+        pytest.skip("only this kill lands part-way into a long step")
+    cut = _segment_counts(_load(resumed["run_dir"]))["plateau_-20"]
+    assert len(cut) == 2 and cut[0] > 0, cut
 
 
 def test_the_resumed_runs_fit_is_within_its_standard_errors_of_the_uninterrupted_run(resumed, uninterrupted):
+    if resumed["kind"] == PART_WAY:
+        pytest.skip("a record step cut part-way and done again makes a longer experiment (see KILLS)")
     reference, fitted = _fit(_load(uninterrupted)), _fit(_load(resumed["run_dir"]))
     off = {c.name: round((c.value - r.value) / c.stderr, 2)
            for c, r in zip(fitted.coefficients, reference.coefficients, strict=True)}
