@@ -58,3 +58,22 @@ def test_fit_with_a_channel_the_runs_lack_is_bad_input_naming_it(runs, tmp_path,
 def test_sensors_on_one_run_is_bad_input(runs, capsys):
     assert invoke("sensors", [str(runs[0]), *LOWPASS]) == 2
     assert "two runs or more" in capsys.readouterr().err
+
+
+def test_the_placement_demo_runs_three_static_runs_on_the_logger_bench_and_ranks_the_channels(tmp_path, capsys):
+    """bench demo --placement, shortened: the shipped logger bench (none beside the bench config),
+    three switch-ons through the real drivers, then bench sensors with its report. (Runs of 1000 s
+    are too short to rank the anode first, whose current drift has a 3000 s correlation time:
+    test_placement.py checks the ranking on runs of the procedure's length.)"""
+    from bench.cli import main
+    from tests.conftest import write_bench_config
+
+    bench = write_bench_config(tmp_path)
+    assert main(["demo", "--placement", "--config", str(bench), "--runs-dir", str(tmp_path / "runs"),
+                 "--duration-scale", "0.05", "--speed", "3000"]) == 0
+    printed = capsys.readouterr().out
+    folders = sorted((tmp_path / "runs").glob("*/*_sensor_placement"))
+    assert len(folders) == 3 and printed.count("== bench run procedures/sensor_placement.yaml") == 3
+    ranking = json.loads((folders[-1] / "sensors.json").read_text())
+    assert {c["channel"] for c in ranking["channels"]} >= {"anode", "cathode", "mount", "housing_top"}
+    assert (folders[-1] / "sensors.pdf").read_bytes().startswith(b"%PDF") and "placement   " in printed

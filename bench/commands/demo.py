@@ -10,6 +10,11 @@ Prints where everything is.
 `bench demo --revision`: PAPER.md's experiment 3 instead: procedures/design_revision.yaml on the
 unit of the bench config (before) and on the revised unit of config/bench_revised.yaml beside it
 (after, its world's drift cut by a known 3x), then `bench compare` of the two.
+
+`bench demo --placement`: PAPER.md's experiment 2 instead: three static runs of
+procedures/sensor_placement.yaml on the bench with the temperature logger (config/bench_logger.yaml
+beside the bench config, else the shipped one), each its own switch-on, then `bench sensors`: which
+logger channels compensate best and how many are needed, with the placement report (PDF).
 """
 
 import argparse
@@ -34,8 +39,13 @@ def add_parser(sub) -> None:
                         "INCOMPLETE: a shortened run is not the procedure as written)")
     p.add_argument("--serve", action="store_true", help="show the status page (bench serve, on loopback at the "
                                                         "bench config's serve.port) while the demo runs")
-    p.add_argument("--revision", action="store_true",
-                   help="experiment 3: a unit before and after a design revision, and their comparison report")
+    experiment = p.add_mutually_exclusive_group()
+    experiment.add_argument("--revision", action="store_true",
+                            help="experiment 3: a unit before and after a design revision, and their comparison "
+                                 "report")
+    experiment.add_argument("--placement", action="store_true",
+                            help="experiment 2: three static runs with the temperature logger, then the sensor "
+                                 "ranking and its placement report")
     p.set_defaults(func=run)
 
 
@@ -70,6 +80,8 @@ def run(args) -> int:
 
     if args.revision:
         return revision(args, loaded, record, t0)
+    if args.placement:
+        return placement(args, loaded, record, t0)
     folders = []
     for name in CALIBRATION + VERIFICATION:
         if len(folders) == len(CALIBRATION):
@@ -90,16 +102,43 @@ def run(args) -> int:
     return status
 
 
+def beside(loaded, name: str, speed: float | None):
+    """The bench config `name` beside the bench config in use, else the shipped one."""
+    from bench.config import load_bench_config
+    from bench.shipped import config_dir
+
+    path = loaded.path.parent / name
+    return load_bench_config(path if path.exists() else config_dir() / name, speed=speed)
+
+
+def placement(args, loaded, record, t0: float) -> int:
+    """Experiment 2: PLACEMENT_RUNS static runs on the logger bench, then `bench sensors`."""
+    from bench.commands import invoke
+    from bench.engine.runner import RunStatus
+
+    logger_bench = beside(loaded, LOGGER_BENCH, args.speed)
+    folders = []
+    for _ in range(PLACEMENT_RUNS):
+        outcome = record(PLACEMENT, logger_bench, logger_bench.config.simulator.gyro_serial)
+        if outcome.status != RunStatus.COMPLETED:
+            return outcome.exit_code
+        folders.append(outcome.run_dir)
+    pdf, ranking = folders[-1] / "sensors.pdf", folders[-1] / "sensors.json"
+    runs = [str(f) for f in folders]
+    print(f"== bench sensors {' '.join(runs)} --pdf {pdf} --json {ranking}")
+    status = invoke("sensors", [*runs, "--pdf", str(pdf), "--json", str(ranking)])
+    listed = "\n              ".join(runs)
+    print(f"\ndemo done in {time.monotonic() - t0:.0f} s wall\n  recordings  {listed}\n"
+          f"  placement   {pdf} (ranking also in {ranking})")
+    return status
+
+
 def revision(args, loaded, record, t0: float) -> int:
     """Experiment 3: the design_revision procedure on the unit before and after, then `bench compare`."""
     from bench.commands import invoke
-    from bench.config import load_bench_config
     from bench.engine.runner import RunStatus
-    from bench.shipped import config_dir
 
-    revised_path = loaded.path.parent / REVISED_BENCH
-    revised = load_bench_config(revised_path if revised_path.exists() else config_dir() / REVISED_BENCH,
-                                speed=args.speed)
+    revised = beside(loaded, REVISED_BENCH, args.speed)
     folders = []
     for on in (loaded, revised):
         outcome = record(REVISION, on, on.config.simulator.gyro_serial)
@@ -117,6 +156,9 @@ def revision(args, loaded, record, t0: float) -> int:
 
 REVISION = "design_revision"
 REVISED_BENCH = "bench_revised.yaml"   # beside the bench config, else the shipped one
+PLACEMENT = "sensor_placement"
+LOGGER_BENCH = "bench_logger.yaml"     # beside the bench config, else the shipped one
+PLACEMENT_RUNS = 3                     # leave-one-run-out validates each choice on two others' fit
 CALIBRATION = ("thermal_sweep",)                  # fitted
 VERIFICATION = ("short_sweep", "orientation_4x4")  # judged, each from its own switch-on
 
