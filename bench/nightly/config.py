@@ -40,11 +40,15 @@ class NightlyConfig(_Section):
         ["../procedures/short_sweep.yaml", "../procedures/orientation_4x4.yaml"],
         description="procedures run after the fit, each from its own switch-on: the unit is judged on "
                     "these only (never on fitted data); empty: the report is INCOMPLETE")
+    characterization: list[str] = Field(
+        [], description="procedures run last, each from its own switch-on, for the report's data sheet (scale "
+                        "factor, turn-on repeatability, ...): never fitted, judged only where they declare an "
+                        "acceptance scope")
 
     @property
     def procedures(self) -> list[str]:
         """Every procedure of the night, in the order they run."""
-        return self.calibration + self.verification
+        return self.calibration + self.verification + self.characterization
     speed: float | None = Field(None, gt=0, description="clock acceleration override (simulated bench only)")
     duration_scale: float = Field(1.0, gt=0, description="scale record/soak-hold durations (tests, dry runs)")
     results_dir: str = Field("../nightly", description="status file, summary, nights and calibrations")
