@@ -81,3 +81,29 @@ def test_bench_check_lists_every_logger_channel_with_its_reading_and_place(capsy
     assert "Advantech ADAM-6018+" in lines[0] and "fw 104" in lines[0]
     assert len(lines) == 9 and "anode" in lines[1]
     assert "degC  input 0, thermocouple_t, discharge anode region" in lines[1]
+
+
+def test_the_status_pages_live_rows_carry_each_logger_channel_by_name(tmp_path):
+    from bench.config import load_bench_config
+    from bench.engine.start import start_run
+    from tests.conftest import UNIT
+    from tests.test_faults import QUICK_LINKS, overridden_config
+
+    (tmp_path / "records.yaml").write_text(records(30))
+    loaded = load_bench_config(overridden_config(tmp_path, {**QUICK_LINKS, "logger": LOGGER}))
+    outcome = start_run(loaded, tmp_path / "records.yaml", UNIT)
+    assert outcome.status == "completed", outcome.message
+    rows = [json.loads(line) for line in (outcome.run_dir / "live.jsonl").read_text().splitlines()]
+    readings = [r["logger_c"] for r in rows if r["logger_c"]]
+    assert readings and set(readings[-1]) == {"anode", "housing_top"}
+    assert all(isinstance(r["anode"], float) for r in readings)
+
+
+def test_the_progress_line_names_each_logger_channel_and_a_broken_one_by_its_state():
+    """What the terminal panel and the run log show: a channel in burnout is the word, never a number."""
+    from bench.engine.progress import logger_text
+    from drivers.logger import ChannelReading, LoggerReading, SensorState
+
+    reading = LoggerReading((ChannelReading("anode", 20.314, SensorState.OK, 0),
+                             ChannelReading("housing_top", None, SensorState.BURNOUT, 8)))
+    assert logger_text(reading) == "logger anode 20.31 housing_top burnout degC"

@@ -36,7 +36,8 @@ def live_row(ctx) -> dict:
             "air_c": getattr(chamber, "air_c", None), "setpoint_c": getattr(chamber, "setpoint_c", None),
             "t1_c": getattr(temps, "t1_c", None), "t2_c": getattr(temps, "t2_c", None),
             "housing_c": getattr(temps, "housing_c", None), "rate_dph": live.rate_dph,
-            "outer_deg": getattr(table, "outer_deg", None), "inner_deg": getattr(table, "inner_deg", None)}
+            "outer_deg": getattr(table, "outer_deg", None), "inner_deg": getattr(table, "inner_deg", None),
+            "logger_c": live.logger.temperatures() if live.logger is not None else None}
 
 
 def run_state(ctx, signals) -> str:

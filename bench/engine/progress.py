@@ -32,6 +32,14 @@ def _hms(seconds: float) -> str:
     return f"{seconds // 3600:d}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
 
 
+def logger_text(reading) -> str:
+    """`logger anode 20.31 cathode 20.12 mirror_1 burnout degC`: each channel by its name, a broken
+    one by what its status word says (never a number)."""
+    cells = [f"{c.name} {c.temperature_c:.2f}" if c.temperature_c is not None else f"{c.name} {c.state.value}"
+             for c in reading.channels]
+    return f"logger {' '.join(cells)} degC"
+
+
 def rate_text(live) -> str | None:
     """The live rate with the window it is the mean of, e.g. "rate 9.87 deg/h (10 s)"."""
     if live.rate_window_s is None or (live.rate_dph is None and not live.gyro_powered):
@@ -103,6 +111,8 @@ class Progress:
         if live.temperatures is not None:
             t = live.temperatures
             parts.append(f"T1 {t.t1_c:6.2f} T2 {t.t2_c:6.2f} housing {t.housing_c:6.2f} degC")
+        if live.logger is not None:
+            parts.append(logger_text(live.logger))
         if (rate := rate_text(live)) is not None:
             parts.append(rate)
         if live.table is not None:
