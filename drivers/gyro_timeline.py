@@ -82,7 +82,7 @@ class GyroTimeline:
             self._place(self._session, frame.counter, frame.pulses)
 
     def _place(self, session: _Session, counter: int, pulses: int) -> None:
-        n = self._frames.unwrap_counter(counter, session.last_n)
+        n = self._sample_number(session, counter)
         if session.last_good_n is not None:
             gap = n - session.last_good_n - 1
             if gap < 0:
@@ -94,6 +94,22 @@ class GyroTimeline:
         session.last_n = max(session.last_n, n)
         session.numbers.append(n)
         session.pulses.append(pulses)
+
+    def _sample_number(self, session: _Session, counter: int) -> int:
+        """The full sample number of a rate frame's 16-bit counter. Rate frames come in order, so a
+        frame continues from the last one received (a gap of 0 ... modulus - 1), unless that would
+        put it over half a turn past the newest uptime frame's number (then it is a repeat or came
+        out of order); a gap the uptime frame proves longer than a turn adds whole turns.
+        Unwrapping nearest to the uptime frame's number instead put a burst more than half a turn
+        behind it (a reader 3 wall s behind a 1000x twin at 10 Hz) a whole turn into the future:
+        65,536 samples "lost" and the data 6553.6 s late."""
+        if session.last_good_n is None:
+            return self._frames.unwrap_counter(counter, session.last_n)
+        modulus = self._frames.COUNTER_MODULUS
+        n = session.last_good_n + 1 + (counter - session.last_good_n - 1) % modulus
+        if n - session.last_n > modulus // 2:
+            return n - modulus
+        return n + max(0, (session.last_n - n) // modulus) * modulus
 
     def on_uptime(self, payload: bytes) -> None:
         try:

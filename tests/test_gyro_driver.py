@@ -252,3 +252,21 @@ def test_a_burst_of_40000_rate_frames_arrives_whole_and_in_order(clock):
         samples, lost, _ = wait_for_samples(driver, n, timeout_s=30.0)
     assert len(samples["pulses"]) == n and lost == 0
     np.testing.assert_array_equal(samples["pulses"], np.ones(n))
+
+
+def test_a_burst_more_than_half_a_counter_turn_behind_its_uptime_frame_is_placed_in_sequence(bus_pair):
+    """The twin sends a round's uptime frame before its rate frames; a reader that fell behind gets
+    a burst whose first samples are over half a turn older than the uptime frame's number: they
+    continue from the last sample received, not a turn into the future (seen: "lost 65536")."""
+    driver, gyro = bus_pair
+    announce(gyro, 100)
+    for n in range(101, 111):
+        send(gyro, IDS.rate, gf.encode_rate(gf.RateFrame(n, 1, 3)))
+    wait_for_samples(driver, 10)
+    burst = 40_000
+    send(gyro, IDS.uptime, gf.encode_uptime(gf.UptimeFrame(110 + burst, 0x03)))
+    for n in range(111, 111 + burst):
+        send(gyro, IDS.rate, gf.encode_rate(gf.RateFrame(n, 1, 3)))
+    samples, lost, counter = wait_for_samples(driver, burst, timeout_s=60)
+    assert samples["uptime_s"][0] == pytest.approx(11.1) and samples["uptime_s"][-1] == pytest.approx(4011.0)
+    assert (lost, driver.stats().lost, counter) == (0, 0, 111)
