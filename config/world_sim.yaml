@@ -56,6 +56,14 @@ gyro:
   # every bias term that moves with temperature or operating time (flow, block, warm-up). 1: the
   # design as modelled above; config/world_sim_revised.yaml sets 1/3.
   design_drift_scale: 1.0
+  # --- thermal hysteresis: a rate-independent memory of the block's last direction of travel ----
+  # Mirror mounts and bonded joints relax their stress with the temperature travelled, not with
+  # time (drivers/sim/gyro_physics.py): after a few widths of travel an up pass reads
+  # hysteresis_dph above a down pass at the same temperature, at any ramp rate, after any soak.
+  # A few thousandths deg/h, a tenth of the 0.05 deg/h requirement: small, but what up and down
+  # sweeps of a real unit show beside the (rate-dependent) gradient terms the models fit.
+  hysteresis_dph: 0.004            # up pass minus down pass, same block temperature, deg/h
+  hysteresis_width_c: 2.0          # block temperature travel over which the memory turns over, degC
   # --- turn-on to turn-on repeatability (IEEE Std 647), drawn at every switch-on ---------------
   # Each switch-on re-ignites the discharge and re-settles the dither and path-length control, so
   # the null bias and the size of the clean-up transient differ from one switch-on to the next.

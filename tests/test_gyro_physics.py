@@ -13,7 +13,8 @@ SEED = 11
 UP_AZIMUTH = earth.up_in_body(0.0, 0.0)        # gravity in the body, mount normal up
 UP_ON_AXIS = earth.up_in_body(0.0, -55.0)      # gravity along the sensitive axis
 NO_BIAS = dict(bias_offset_dph=0.0, flow_dph_per_c=0.0, flow_rate_dph_per_c_per_h=0.0,
-               block_dph_per_c=0.0, block_dph_per_c2=0.0, warmup_fast_dph=0.0, warmup_slow_dph=0.0)
+               block_dph_per_c=0.0, block_dph_per_c2=0.0, warmup_fast_dph=0.0, warmup_slow_dph=0.0,
+               hysteresis_dph=0.0)
 NO_NOISE = dict(arw_deg_per_rt_h=0.0, instability_sigma_dph=(0.0, 0.0, 0.0))
 
 
@@ -182,3 +183,29 @@ def test_bias_instability_is_about_five_thousandths_degree_per_hour():
     taus, adev, _, _ = allantools.oadev(rates, rate=1.0, data_type="freq",
                                         taus=[2048.0, 4096.0, 8192.0])
     assert 0.003 <= adev.max() / 0.664 <= 0.008
+
+
+def test_an_up_pass_reads_the_hysteresis_above_a_down_pass_after_any_soak():
+    g = gyro(**{**NO_BIAS, "hysteresis_dph": 0.004}, **NO_NOISE)
+    g.switch_on()
+    levels = []
+    for air_c in (0.0, 40.0, 0.0):          # far beyond the memory's 2 degC width each way
+        hold(g, 12 * 3600.0, 60.0, air_c=air_c)
+        g.take_truth()
+        hold(g, 600.0, 60.0, air_c=air_c)
+        levels.append(g.take_truth()[2].mean())
+    assert levels[1] - levels[2] == pytest.approx(0.004, rel=1e-3)   # reached from below minus from above
+    offset = g.turn_on_draws[-1].bias_offset_dph                       # this switch-on's own null bias
+    assert levels[1] - offset == pytest.approx(0.002, rel=1e-3)      # half the difference each way
+
+
+def test_the_hysteresis_memory_survives_a_snapshot():
+    a = gyro(hysteresis_dph=0.004)
+    a.switch_on()
+    hold(a, 3 * 3600.0, 60.0, air_c=40.0)
+    a.take_truth()
+    b = gyro(hysteresis_dph=0.004)
+    b.restore(a.snapshot())
+    for g in (a, b):
+        hold(g, 3600.0, 60.0, air_c=0.0)
+    np.testing.assert_array_equal(a.take_truth()[2], b.take_truth()[2])

@@ -13,6 +13,13 @@ the discharge arms and its rate, scaled by the gas viscosity (T^0.7), plus a blo
 with a small curvature and a cathode warm-up transient in operating time. The paper's model (4)
 approximates it well but not exactly: the sensors see other spots than the arms, through lags.
 
+Thermal hysteresis: the mirror mounts and the block's bonded joints relax their stress with the
+temperature they have travelled, not with time, so the bias carries a memory of the direction the
+block last moved. A Duhem-type memory m follows the block mean temperature T with a width w in
+degC (dm = (T - m) |dT| / w, rate independent: it holds still while T does), and the bias gains
+hysteresis_dph / 2 * (T - m) / w: once the block has moved more than a few w, an up pass reads
+hysteresis_dph above a down pass at the same temperature, at any ramp rate and after any soak.
+
 Turn-on to turn-on repeatability (IEEE Std 647): every switch-on draws a bias offset and a scale of
 the warm-up amplitude from the unit's own seeded generator, held until the next switch-on, so two
 runs after separate switch-ons differ as a real unit's do. With `keep_readings` the unit also keeps
@@ -82,6 +89,9 @@ class GyroParams:
     # design revision (PAPER.md experiment 3): scales every term of the bias that moves with temperature
     # or operating time (gas flow, block temperature, warm-up); the null bias and the noise stay
     design_drift_scale: float = 1.0
+    # thermal hysteresis (rate-independent memory of the block's last direction of travel)
+    hysteresis_dph: float = 0.004          # bias on an up pass minus a down pass, same temperature, deg/h
+    hysteresis_width_c: float = 2.0        # temperature travel over which the memory turns over, degC
     # turn-on to turn-on repeatability, drawn at every switch-on
     turn_on_bias_sigma_dph: float = 0.005  # offset added to the null bias, 1-sigma, deg/h
     turn_on_warmup_sigma: float = 0.10     # relative scale of both warm-up amplitudes, 1-sigma
@@ -156,6 +166,8 @@ class GyroPhysics:
 
     def __init__(self, params: GyroParams, seed: int, serial: str = "RL16-0042",
                  sample_rate_hz: float = 10.0, keep_readings: bool = False):
+        if params.hysteresis_width_c <= 0:
+            raise ValueError(f"hysteresis_width_c must be > 0 degC, got {params.hysteresis_width_c}")
         self.params = params
         self.serial = serial
         self.sample_rate_hz = float(sample_rate_hz)
@@ -185,6 +197,7 @@ class GyroPhysics:
         self._imbalance_decay = float(np.exp(-self._period_s / params.anode_imbalance_tau_s))
         self._anode_decay = float(np.exp(-self._period_s / params.anode_tau_s))
         self._imbalance = 0.0                       # current drift, as its settled excess, degC
+        self._memory_c: float | None = None         # hysteresis memory of the block temperature, degC
         self._anode = 0.0                           # anode-region excess temperature, degC
         self._rng_arw, self._rng_instability, self._rng_sensor = arw, instability, sensor
         self._rng_turn_on = turn_on
@@ -294,7 +307,7 @@ class GyroPhysics:
                 "residual_pulses": self._residual_pulses, "intervals": self._intervals,
                 "readings": list(self._readings), "gm_state": self._gm_state.tolist(),
                 "rng": [g.bit_generator.state for g in self._generators],
-                "anode": [self._imbalance, self._anode],
+                "anode": [self._imbalance, self._anode], "hysteresis_memory_c": self._memory_c,
                 "turn_on_draws": [[d.bias_offset_dph, d.warmup_scale] for d in self._turn_on_draws]}
 
     def restore(self, state: dict) -> None:
@@ -316,6 +329,9 @@ class GyroPhysics:
             generator.bit_generator.state = rng_state
         self._turn_on_draws = [TurnOnDraw(*_floats(d, 2).tolist()) for d in state["turn_on_draws"]]
         self._imbalance, self._anode = _floats(state.get("anode", (0.0, 0.0)), 2).tolist()
+        # a state saved before the hysteresis existed: the memory starts at the block's temperature
+        memory = state.get("hysteresis_memory_c")
+        self._memory_c = None if memory is None else float(_floats([memory], 1)[0])
 
     @property
     def _generators(self) -> tuple[np.random.Generator, ...]:
@@ -373,6 +389,7 @@ class GyroPhysics:
             modes[:, j] = scipy.signal.lfilter([1.0], [1.0, -decay], drive[:, j],
                                                zi=[decay * start[j]])[0]
         xs = modes @ self._to_nodes.T
+        memory = self._hysteresis_memory(self._x[_TB], xs[:, _TB])
         self._x = xs[-1]
         p = self.params
         noisy = xs[:, [_S1, _S2, _SH]] + self._rng_sensor.standard_normal((n, 3)) * p.sensor_noise_c
@@ -382,7 +399,7 @@ class GyroPhysics:
             return
         uptime = (self._intervals + 1 + np.arange(n)) * self._period_s
         self._intervals += n
-        law_dph = self._bias_dph(xs, mean_inputs, uptime, anode)
+        law_dph = self._bias_dph(xs, mean_inputs, uptime, anode, memory)
         bias = law_dph + self._instability_dph(n)
         angle = true_angle_arcsec + bias * self._period_s + self._rng_arw.standard_normal(n) * (
             p.arw_deg_per_rt_h * 60.0 * np.sqrt(self._period_s))  # deg/sqrt(h) -> arcsec/sqrt(s)
@@ -393,7 +410,7 @@ class GyroPhysics:
             self._nodes.append((uptime[locked], np.column_stack((xs[:, [_TH, _TB, _TP, _GC]], anode[0]))[locked]))
 
     def _bias_dph(self, xs: np.ndarray, mean_inputs: np.ndarray, uptime_s: np.ndarray,
-                  anode: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+                  anode: tuple[np.ndarray, np.ndarray], memory_c: np.ndarray) -> np.ndarray:
         """The physical bias law on the grid with this switch-on's draw, deg/h (no noise terms)."""
         p = self.params
         draw = self._turn_on_draws[-1]
@@ -405,8 +422,29 @@ class GyroPhysics:
         flow = (p.flow_dph_per_c * arm_c + p.flow_rate_dph_per_c_per_h * arm_rate_c_per_h) * viscosity
         warmup = draw.warmup_scale * (p.warmup_fast_dph * np.exp(-uptime_s / p.warmup_fast_tau_s)
                                       + p.warmup_slow_dph * np.exp(-uptime_s / p.warmup_slow_tau_s))
-        drifting = flow + p.block_dph_per_c * block + p.block_dph_per_c2 * block**2 + warmup
+        hysteresis = 0.5 * p.hysteresis_dph * (xs[:, _TB] - memory_c) / p.hysteresis_width_c
+        drifting = flow + p.block_dph_per_c * block + p.block_dph_per_c2 * block**2 + warmup + hysteresis
         return p.bias_offset_dph + draw.bias_offset_dph + p.design_drift_scale * drifting
+
+    def _hysteresis_memory(self, start_c: float, block_c: np.ndarray) -> np.ndarray:
+        """The memory at each of the next sample boundaries, degC, from the block temperatures there
+        and the one before (`start_c`). Exact per sample, m_k = a_k m_(k-1) + (1 - a_k) T_k with
+        a_k = exp(-|T_k - T_(k-1)| / w), solved in closed form over pieces of at most 200 w of travel
+        (so exp() stays finite); updated whether powered or not (the stress does not need power)."""
+        if self._memory_c is None:
+            self._memory_c = float(start_c)   # the unit has stood long enough at one temperature
+        step = np.abs(np.diff(block_c, prepend=start_c)) / self.params.hysteresis_width_c
+        travel = np.cumsum(step)
+        out = np.empty_like(block_c)
+        m, begin = self._memory_c, 0
+        while begin < block_c.size:
+            end = int(np.searchsorted(travel, travel[begin] + 200.0, side="right"))
+            s = travel[begin:end] - (travel[begin - 1] if begin else 0.0)
+            gain = -np.expm1(-step[begin:end]) * np.exp(s)
+            out[begin:end] = np.exp(-s) * (m + np.cumsum(gain * block_c[begin:end]))
+            m, begin = float(out[end - 1]), end
+        self._memory_c = m
+        return out
 
     def _anode_excess(self, n: int, power: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The anode region's excess temperature at the next n sample boundaries, degC: a lag behind
