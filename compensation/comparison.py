@@ -3,7 +3,7 @@
 Every drift is the acceptance's measurand (docs/decisions/0010): peak-to-peak of the spec's low-pass
 of the residual over the window (valid rows of the tagged segments less the spec's excluded ones),
 raw (B_TC = 0) and compensated, each with its GUM budget from compensation.measurands.RunResidual;
-the noise part from the unit's noise model read with the run's own trend taken out (_unit_noise).
+the noise part from the unit's noise model read with the run's own trend taken out (unit_noise).
 
 How the numbers combine (GUM, first order, components independent):
 - a group's drift is the mean of its runs' drifts; u^2 = sum(u_i^2) / n^2 + s^2 / n, the runs' own
@@ -27,6 +27,7 @@ from compensation.fit import fit as fit_model
 from compensation.inputs import Processing, window_of
 from compensation.measurands import RunResidual, SetupUncertainty
 from compensation.noise import NoiseModel
+from compensation.schema import META_BENCH, META_GYRO
 from compensation.uncertainty import COVERAGE_FACTOR
 
 
@@ -98,7 +99,7 @@ def run_drift(frame: pd.DataFrame, fit: Fit | None, processing: Processing, excl
     """Raw and (with `fit`) compensated drift of one run over the spec's window, with budgets."""
     setup = setup or SetupUncertainty()
     window = window_of(frame, excluded)
-    noise = _unit_noise(frame, processing, latitude_deg, tilt_deg, pulse_weight_arcsec)
+    noise = unit_noise(frame, processing, latitude_deg, tilt_deg, pulse_weight_arcsec)
 
     def drift(with_fit: Fit | None) -> Drift:
         rr = RunResidual(frame, with_fit, processing, latitude_deg, tilt_deg, pulse_weight_arcsec, setup, noise)
@@ -109,7 +110,20 @@ def run_drift(frame: pd.DataFrame, fit: Fit | None, processing: Processing, excl
                     drift(fit) if fit is not None else None)
 
 
-def _unit_noise(frame: pd.DataFrame, processing: Processing, latitude_deg: float, tilt_deg: float,
+def recorded_geometry(frame: pd.DataFrame) -> tuple[float, float, float]:
+    """(site latitude deg, fixture tilt deg, pulse weight arcsec) a recording's metadata states: what
+    Omega_0 and the noise model of its measurands are computed from. ValueError names what is
+    missing (the caller names the run)."""
+    metadata = frame.attrs.get("metadata", {})
+    bench, gyro = metadata.get(META_BENCH, {}), metadata.get(META_GYRO, {})
+    try:
+        return (float(bench["site_latitude_deg"]), float(bench["fixture_tilt_deg"]),
+                float(gyro["pulse_weight_arcsec"]))
+    except (KeyError, ValueError) as e:
+        raise ValueError(f"the recording's bench/gyro metadata lacks {e}") from None
+
+
+def unit_noise(frame: pd.DataFrame, processing: Processing, latitude_deg: float, tilt_deg: float,
                 pulse_weight_arcsec: float) -> NoiseModel:
     """The unit's noise model, read on the run's residual under a model (4) fitted to this run alone.
 

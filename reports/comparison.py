@@ -18,7 +18,7 @@ import matplotlib
 
 from compensation import comparison as cmp
 from compensation.calibration import software_version
-from compensation.schema import META_BENCH, META_GYRO, META_UNIT
+from compensation.schema import META_UNIT
 from reports import analysis, plots, thermal
 from reports.acceptance import ReportInputError, calibration_file, check_output, fitted_runs
 from reports.content import Calibration
@@ -140,12 +140,11 @@ def build(groups: list[Group], unit_type: UnitType, *, ensemble: bool = False,
 
 
 def _run_drift(run: Run, fit, unit_type: UnitType) -> cmp.RunDrift:
-    bench, gyro, m = run.metadata.get(META_BENCH, {}), run.metadata.get(META_GYRO, {}), unit_type.measurand
+    m = unit_type.measurand
     try:
-        geometry = (float(bench["site_latitude_deg"]), float(bench["fixture_tilt_deg"]),
-                    float(gyro["pulse_weight_arcsec"]))
-    except (KeyError, ValueError) as e:
-        raise ReportInputError(f"{run.folder}: the recording's bench/gyro metadata lacks {e}") from None
+        geometry = cmp.recorded_geometry(run.frame)
+    except ValueError as e:
+        raise ReportInputError(f"{run.folder}: {e}") from None
     return cmp.run_drift(run.frame, fit, m.processing, m.exclude_segments, *geometry, run.setup,
                          name=run.name, unit=serial(run))
 
