@@ -6,9 +6,11 @@ is a statement about several runs together."""
 from collections.abc import Sequence
 
 from compensation.datasheet import Characterization, CharacterizedRun, Parameter
+from compensation.thermal_model import characterize_thermal_model
 
 # tag -> characterization; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
+CHARACTERIZATIONS["thermal_model"] = characterize_thermal_model
 
 
 def characterize(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> list[Parameter]:

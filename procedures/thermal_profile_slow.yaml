@@ -1,0 +1,35 @@
+# Thermal profile for the thermal model (issue 13), 0.25 degC/min, cold switch-on: the gyro is
+# switched on at -40 degC after an unpowered cold soak, then ramps up and down over -40...+50 degC,
+# passing +5 degC once upward and once downward with a settled plateau each (the bias hysteresis),
+# table at N throughout. With thermal_profile_medium and thermal_profile_fast it gives three ramp
+# rates to fit the model on and to validate it on a profile held out: bench fit A B --validate C.
+# About 26 h at 1x. Validate with: bench validate procedures/thermal_profile_slow.yaml
+procedure:
+  name: thermal_profile_slow
+  version: "1.0"
+  description: >
+    Cold switch-on at -40 degC, ramps at 0.25 degC/min to +50 and back to -40 degC, settled
+    plateaus at +5 degC reached from below and from above; table at N throughout.
+  unit_type: RL-16
+  characterization: [thermal_model]
+steps:
+  - power_gyro: {power: off, label: gyro off (a cold switch-on)}
+  - move: {orientation: N, label: table to N}
+  - set_temperature: {setpoint_c: -40, ramp_c_per_min: 2, label: chamber to -40 degC}
+  - soak: {tolerance_c: 0.5, hold_min: 120, timeout_min: 180, label: cold soak unpowered}
+  - power_gyro: {power: on, label: gyro switch-on at -40 degC}
+  - record: {duration_min: 60, segment: warmup, label: self-heating at -40 degC}
+  - set_temperature: {setpoint_c: 5, ramp_c_per_min: 0.25, label: heat to +5 degC}
+  - soak: {tolerance_c: 0.5, hold_min: 10, timeout_min: 240, segment: ramp_up_+5, label: ramp up}
+  - soak: {tolerance_c: 0.5, hold_min: 120, timeout_min: 180, label: settle at +5 degC}
+  - record: {duration_min: 120, segment: plateau_up_+5, label: plateau at +5 degC from below}
+  - set_temperature: {setpoint_c: 50, ramp_c_per_min: 0.25, label: heat to +50 degC}
+  - soak: {tolerance_c: 0.5, hold_min: 10, timeout_min: 240, segment: ramp_up_+50, label: ramp up}
+  - record: {duration_min: 60, segment: plateau_+50, label: plateau at +50 degC}
+  - set_temperature: {setpoint_c: 5, ramp_c_per_min: 0.25, label: cool to +5 degC}
+  - soak: {tolerance_c: 0.5, hold_min: 10, timeout_min: 240, segment: ramp_down_+5, label: ramp down}
+  - soak: {tolerance_c: 0.5, hold_min: 120, timeout_min: 180, label: settle at +5 degC}
+  - record: {duration_min: 120, segment: plateau_down_+5, label: plateau at +5 degC from above}
+  - set_temperature: {setpoint_c: -40, ramp_c_per_min: 0.25, label: cool to -40 degC}
+  - soak: {tolerance_c: 0.5, hold_min: 10, timeout_min: 240, segment: ramp_down_-40, label: ramp down}
+  - record: {duration_min: 60, segment: plateau_-40, label: plateau at -40 degC}
