@@ -59,8 +59,9 @@ def _finite(value):
 
 def calibration_record(fit: Fit, fit_metrics: Evaluation, inputs: list[dict],
                        validation_metrics: Evaluation | None = None,
-                       validation_inputs: list[dict] = ()) -> dict:
-    """The calibration file's content; `inputs` are the frames' `attrs["sources"]` entries."""
+                       validation_inputs: list[dict] = (), validated_drift: list[dict] | None = None) -> dict:
+    """The calibration file's content; `inputs` are the frames' `attrs["sources"]` entries;
+    `validated_drift`: the acceptance's drift measurand on each held-out run (reports.validation)."""
     p = fit.processing
     return _finite({
         "format_version": FORMAT_VERSION,
@@ -85,6 +86,7 @@ def calibration_record(fit: Fit, fit_metrics: Evaluation, inputs: list[dict],
                     "validation": validation_metrics.as_dict() if validation_metrics else None},
         "inputs": [{**i, "role": "fit"} for i in inputs]
                   + [{**i, "role": "validation"} for i in validation_inputs],
+        **({} if validated_drift is None else {"validated_drift": validated_drift}),
         "software": {"name": SOFTWARE, "version": software_version()},
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     })

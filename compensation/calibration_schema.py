@@ -77,6 +77,16 @@ class InputEntry(_Section):
     role: Literal["fit", "validation"]
 
 
+class ValidatedDriftEntry(_Section):
+    """The acceptance's drift measurand on one held-out run (deg/h p-p; u standard, expanded k = 2)."""
+    run: str
+    drift_dph: Finite
+    u_dph: Annotated[Finite, Field(ge=0)] | None
+    expanded_dph: Annotated[Finite, Field(ge=0)] | None
+    noise_floor_dph: Finite | None
+    measurand: str
+
+
 class SoftwareEntry(_Section):
     name: str
     version: str
@@ -101,6 +111,7 @@ class CalibrationFile(_Section):
     fit_quality: FitQualityEntry
     metrics: dict
     inputs: list[InputEntry]
+    validated_drift: list[ValidatedDriftEntry] | None = None   # null or absent: nothing held out
     software: SoftwareEntry
     created_utc: str
     integrity: IntegrityEntry

@@ -26,7 +26,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("inputs", nargs="+", type=Path, metavar="FILE_OR_RUN", help="data to fit on")
     parser.add_argument("--model", choices=MODEL_CHOICES, default="all", help="model to fit (default: all)")
     parser.add_argument("--validate", nargs="+", type=Path, default=[], metavar="FILE_OR_RUN",
-                        help="held-back data to evaluate the fit on")
+                        help="held-back data to evaluate the fit on (e.g. a thermal profile not fitted); a "
+                             "recording's validated residual, the acceptance's drift measurand with its U "
+                             "(k=2), is printed and written into the calibration file")
+    parser.add_argument("--unit-types", type=Path, default=None,
+                        help="the unit type's measurand for the validated residual (default config/unit_types.yaml)")
     parser.add_argument("--leave-one-out", action="store_true",
                         help="also evaluate each fit run under a fit on the other runs (always done, and "
                              "used to choose the model, when two or more runs are fitted)")
@@ -102,6 +106,8 @@ def load_inputs(paths: list[Path], args: argparse.Namespace) -> list:
 
 def run(args: argparse.Namespace) -> int:
     import compensation as comp
+    from reports.unit_types import UnitTypeError
+    from reports.validation import validated_drifts
     sensors = {} if args.sensors is None else {"model1_sensor": args.sensors[0], "dt_pair": args.sensors[:2],
                                                "housing_sensor": args.sensors[2]}
     processing = comp.Processing(lowpass=comp.LowPass(args.lowpass_s or comp.LowPass().cutoff_period_s),
@@ -130,6 +136,14 @@ def run(args: argparse.Namespace) -> int:
     print_segments(f"model ({chosen}), fit data", on_fit)
     if on_validation is not None:
         print_segments(f"model ({chosen}), validation data", on_validation)
+    try:
+        validated, skipped = validated_drifts(fitted, held_back, args.unit_types)
+    except (UnitTypeError, ValueError) as failure:
+        print(f"error: {failure}", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    for reason in skipped:
+        print(f"warning: {reason}", file=sys.stderr)
+    print_validated(chosen, validated)
     reasons = comp.unusable_reasons(fitted, frames)
     if reasons and not args.force:
         print(refusal(args, chosen, reasons), file=sys.stderr)
@@ -137,7 +151,8 @@ def run(args: argparse.Namespace) -> int:
     for reason in reasons:
         print(f"warning: --force: writing a meaningless calibration: {reason}", file=sys.stderr)
     record = comp.calibration_record(fitted, on_fit, [s for f in frames for s in f.attrs["sources"]],
-                                     on_validation, [s for f in held_back for s in f.attrs["sources"]])
+                                     on_validation, [s for f in held_back for s in f.attrs["sources"]],
+                                     [v.as_dict() for v in validated] if held_back else None)
     try:
         comp.write_calibration(args.out, record)
     except OSError as failure:
@@ -203,6 +218,23 @@ def print_fit(fitted) -> None:
                       f"(form chosen by {fitted.warmup_chosen_by})")
     console.print(f"condition number {fitted.condition_number:.3g}, {fitted.n_samples} samples, "
                   f"residual rms {fitted.residual_rms_dph:.4f} deg/h")
+
+
+def print_validated(model: str, validated: list) -> None:
+    """The validated residual: the acceptance's drift measurand of each held-out run, deg/h."""
+    if not validated:
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"model ({model}), validated residual on held-out runs: acceptance drift (deg/h p-p)",
+                  caption="; ".join(dict.fromkeys(v.measurand for v in validated)))
+    for column in ("run", "drift", "U (k=2)"):
+        table.add_column(column, justify="left" if column == "run" else "right")
+    for v in validated:
+        d = v.as_dict()
+        table.add_row(v.run, _cell(d["drift_dph"]), _cell(d["expanded_dph"]))
+    Console().print(table)
 
 
 def print_segments(title: str, evaluation) -> None:
