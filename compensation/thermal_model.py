@@ -171,8 +171,10 @@ def _ramp_rates(run: CharacterizedRun) -> list[float]:
         t, air = chamber.time_s[inside], chamber.air_c[inside]
         if len(air) < 3 or abs(air[-1] - air[0]) < MIN_EXCURSION_C:
             continue
-        travelled = (air - air[0]) / (air[-1] - air[0])       # 0 at the start, 1 at the end
-        t10, t90 = t[np.argmax(travelled >= 0.1)], t[np.argmax(travelled >= 0.9)]
+        # 0 at the start, 1 at the end, never back: the crossing times interpolated between the chamber's
+        # samples (recorded every few bench minutes at high clock speeds)
+        travelled = np.maximum.accumulate((air - air[0]) / (air[-1] - air[0]))
+        t10, t90 = np.interp([0.1, 0.9], travelled, t)
         if t90 > t10:
             out.append(float(0.8 * abs(air[-1] - air[0]) / (t90 - t10) * 60.0))
     return out

@@ -1,10 +1,12 @@
 """`bench demo`: the whole job on the simulated bench, as a user would do it by hand.
 
 Calibrate, then verify on independent runs (DESIGN.md, acceptance): runs the shipped
-procedures/thermal_sweep.yaml for unit RL16-0042 (unattended) and fits the compensation on it
-(`bench fit`); then, each after its own switch-on, procedures/short_sweep.yaml and
-procedures/orientation_4x4.yaml, on which the unit is judged (`bench report`); the fitted sweep is
-shown in the report but never judged. Runs go to the station folder's runs/ (see `bench --help`).
+procedures/thermal_sweep.yaml for unit RL16-0042 (unattended), then, each after its own switch-on,
+procedures/short_sweep.yaml and procedures/orientation_4x4.yaml; fits the compensation on the
+sweep alone and validates it on the short sweep, a profile it was not fitted on (`bench fit SWEEP
+--validate SHORT`: the validated residual with its U); the unit is judged on the two verification
+runs (`bench report`); the fitted sweep is shown in the report but never judged. Runs go to the
+station folder's runs/ (see `bench --help`).
 Prints where everything is.
 
 `bench demo --revision`: PAPER.md's experiment 3 instead: procedures/design_revision.yaml on the
@@ -72,21 +74,21 @@ def run(args) -> int:
         return revision(args, loaded, record, t0)
     folders = []
     for name in CALIBRATION + VERIFICATION:
-        if len(folders) == len(CALIBRATION):
-            status = fit(folders, invoke)
-            if status != ExitCode.OK:
-                return status
         outcome = record(name)
         if outcome.status != RunStatus.COMPLETED:
             return outcome.exit_code
         folders.append(outcome.run_dir)
+    status = fit(folders, invoke)
+    if status != ExitCode.OK:
+        return status
     calibration, report = calibration_path(folders), folders[-1] / "report.pdf"
     runs = [str(f) for f in folders]
     print(f"== bench report {' '.join(runs)} --calibration {calibration}")
     status = invoke("report", [*runs, "--calibration", str(calibration), "--out", str(report)])
     listed = "\n              ".join(runs)
     print(f"\ndemo done in {time.monotonic() - t0:.0f} s wall\n  recordings  {listed}\n"
-          f"  calibration {calibration} (fitted on the first; the others verify)\n  report      {report}")
+          f"  calibration {calibration} (fitted on the first, validated on the second; the others verify)\n"
+          f"  report      {report}")
     return status
 
 
@@ -126,9 +128,12 @@ def calibration_path(folders: list[Path]) -> Path:
 
 
 def fit(folders, invoke) -> int:
-    runs = [str(f) for f in folders]
-    print(f"== bench fit {' '.join(runs)}")
-    status = invoke("fit", [*runs, "--model", "all", "--out", str(calibration_path(folders))])
+    """Fit on the calibration runs, validate on the first verification run (a profile not fitted)."""
+    runs = [str(f) for f in folders[:len(CALIBRATION)]]
+    held_out = str(folders[len(CALIBRATION)])
+    print(f"== bench fit {' '.join(runs)} --validate {held_out}")
+    status = invoke("fit", [*runs, "--model", "all", "--validate", held_out,
+                            "--out", str(calibration_path(folders))])
     if status != 0:
         print(f"fit failed (exit {status})", file=sys.stderr)
     return status
