@@ -101,9 +101,11 @@ def _pair_drifts(run: CharacterizedRun, processing: Processing) -> list[Drift]:
     geometry = _geometry(run)
     noise = unit_noise(run.frame, processing, *geometry)
     residual = RunResidual(run.frame, None, processing, *geometry, _setup(run), noise)
-    out = []
+    def difference(up: np.ndarray, down: np.ndarray):
+        return lambda r: residual.level(up)(r) - residual.level(down)(r)
+
+    out = []   # a Drift is what comparison.combine averages: a value, its u, no noise floor (a level's is 0)
     for (up, _, _), (down, _, _) in pairs:
-        difference = lambda a, b: lambda r: residual.level(a)(r) - residual.level(b)(r)  # noqa: E731
         m = residual.measure("hysteresis", difference(up, down))
         (up1, up2), (down1, down2) = _halves(up), _halves(down)
         settling = difference(up2, down2)(residual.residual) - difference(up1, down1)(residual.residual)
@@ -154,11 +156,13 @@ def validated_residual(runs: Sequence[CharacterizedRun], processing: Processing)
 
 # --- ramp rates ---------------------------------------------------------------------------------------
 
-def _ramp_rates(run: CharacterizedRun) -> list[float]:
-    """The chamber air's rate over each tagged ramp* segment, degC/min: 80 % of the segment's excursion
-    over the time from its 10 % to its 90 % point (the final approach to the set point is slower)."""
+def _ramp_rates(run: CharacterizedRun) -> list[tuple[float, float]]:
+    """The chamber air's rate over each tagged ramp* segment and its U (k = 2), degC/min: 80 % of the
+    segment's excursion over the time from its 10 % to its 90 % point (the final approach to the set
+    point is slower). The crossings are interpolated between the chamber's samples (recorded every few
+    bench minutes at high clock speeds), so each is known to a sample interval (rectangular, u = s/sqrt(12))."""
     chamber = run.frame.attrs.get("chamber")
-    if chamber is None or len(chamber.time_s) < 3:
+    if chamber is None or len(chamber.time_s) < 2:
         return []
     time_s = run.frame["time_s"].to_numpy(dtype=np.float64)
     segment = segments(run.frame)
@@ -167,16 +171,17 @@ def _ramp_rates(run: CharacterizedRun) -> list[float]:
         rows = segment == int(number)
         if not str(label).startswith("ramp") or not rows.any():
             continue
-        inside = (chamber.time_s >= time_s[rows][0]) & (chamber.time_s <= time_s[rows][-1])
-        t, air = chamber.time_s[inside], chamber.air_c[inside]
-        if len(air) < 3 or abs(air[-1] - air[0]) < MIN_EXCURSION_C:
+        t = time_s[rows]
+        air = np.interp(t, chamber.time_s, chamber.air_c)   # the chamber's samples just outside count too
+        if abs(air[-1] - air[0]) < MIN_EXCURSION_C:
             continue
-        # 0 at the start, 1 at the end, never back: the crossing times interpolated between the chamber's
-        # samples (recorded every few bench minutes at high clock speeds)
-        travelled = np.maximum.accumulate((air - air[0]) / (air[-1] - air[0]))
+        travelled = np.maximum.accumulate((air - air[0]) / (air[-1] - air[0]))   # 0 ... 1, never back
         t10, t90 = np.interp([0.1, 0.9], travelled, t)
+        inside = (chamber.time_s >= t[0]) & (chamber.time_s <= t[-1])
+        spacing = float(np.median(np.diff(chamber.time_s[inside]))) if inside.sum() > 1 else t[-1] - t[0]
         if t90 > t10:
-            out.append(float(0.8 * abs(air[-1] - air[0]) / (t90 - t10) * 60.0))
+            rate = 0.8 * abs(air[-1] - air[0]) / (t90 - t10) * 60.0
+            out.append((float(rate), float(COVERAGE_FACTOR * rate * spacing / math.sqrt(6.0) / (t90 - t10))))
     return out
 
 
@@ -185,8 +190,9 @@ def ramp_rates(runs: Sequence[CharacterizedRun]) -> list[Parameter]:
     if not rates:
         raise ValueError(f"{', '.join(r.name for r in runs)}: no tagged ramp* segment with a recorded chamber "
                          "air ramp; the ramp rates covered are not known")
-    listed = ", ".join(f"{r:.2f}" for r in rates)
-    method = f"chamber air rate from 10 % to 90 % of each ramp* segment's excursion, degC/min: {listed}"
+    listed = ", ".join(f"{r:.2f}" for r, _ in rates)
+    method = (f"chamber air rate from 10 % to 90 % of each ramp* segment's excursion, degC/min: {listed}; "
+              "U: each crossing known to one chamber sample interval")
     return [Parameter(f"thermal_ramp_rate_{end}_c_per_min", f"{end} ramp rate covered", value, "degC/min",
-                      math.nan, method, _procedures(runs), tuple(r.name for r in runs))
-            for end, value in (("min", rates[0]), ("max", rates[-1]))]
+                      u, method, _procedures(runs), tuple(r.name for r in runs))
+            for end, (value, u) in (("min", rates[0]), ("max", rates[-1]))]

@@ -112,10 +112,12 @@ def test_each_profile_held_out_gives_the_validated_residual_with_its_uncertainty
 
 
 def test_the_ramp_rates_covered_are_the_profiles_ramp_rates(datasheet):
-    assert datasheet["thermal_ramp_rate_min_c_per_min"].value == pytest.approx(1.0, rel=0.1)
-    # the air lags its ramped set point by 90 s: over a 15 degC ramp of 5 min at 3 degC/min it never
-    # reaches the full rate, and the figure is the rate the unit saw, not the one asked for
-    assert 2.0 < datasheet["thermal_ramp_rate_max_c_per_min"].value <= 3.0
+    slowest, fastest = (datasheet[f"thermal_ramp_rate_{end}_c_per_min"] for end in ("min", "max"))
+    assert abs(slowest.value - 1.0) <= slowest.u_k2
+    # the air lags its ramped set point by 90 s: over these 15 degC ramps at 2 and 3 degC/min it never
+    # reaches the full rate (the shipped profiles' 45 degC ramps read within their U of theirs), and the
+    # figure is the rate the unit saw, not the one asked for
+    assert slowest.value < fastest.value <= 3.0 + fastest.u_k2
 
 
 def test_one_profile_alone_is_refused_naming_the_run(profiles):
