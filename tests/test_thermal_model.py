@@ -146,3 +146,4 @@ def test_bench_fit_on_two_profiles_validated_on_a_third_prints_and_writes_the_va
     assert validated["run"] == profiles[2].name
     assert validated["drift_dph"] > 0 and validated["expanded_dph"] == pytest.approx(2 * validated["u_dph"])
     assert "RL-16 spec" in validated["measurand"]
+    comp.read_calibration(out)   # the schema takes the file it wrote, integrity included
