@@ -13,6 +13,11 @@ from dataclasses import asdict, dataclass
 import pandas as pd
 
 
+class CharacterizationError(ValueError):
+    """The runs cannot give a characterization's parameters; the message names the run and what is
+    missing (a data sheet never shows a made-up number)."""
+
+
 @dataclass(frozen=True)
 class Parameter:
     key: str                 # stable id: unit_types.yaml limits and the history refer to it

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from compensation.comparison import Drift, combine, recorded_geometry, run_drift, unit_noise
-from compensation.datasheet import CharacterizedRun, Parameter
+from compensation.datasheet import CharacterizationError, CharacterizedRun, Parameter
 from compensation.fit import fit as fit_model
 from compensation.inputs import Processing, segments, valid_rows
 from compensation.measurands import RunResidual, SetupUncertainty
@@ -54,7 +54,7 @@ def _geometry(run: CharacterizedRun) -> tuple[float, float, float]:
     try:
         return recorded_geometry(run.frame)
     except ValueError as e:
-        raise ValueError(f"{run.name}: {e}") from None
+        raise CharacterizationError(f"{run.name}: {e}") from None
 
 
 # --- hysteresis -------------------------------------------------------------------------------------
@@ -116,7 +116,7 @@ def _pair_drifts(run: CharacterizedRun, processing: Processing) -> list[Drift]:
 def hysteresis(runs: Sequence[CharacterizedRun], processing: Processing) -> Parameter:
     drifts = [d for run in runs for d in _pair_drifts(run, processing)]
     if not drifts:
-        raise ValueError(f"{', '.join(r.name for r in runs)}: no pair of plateaus at one temperature "
+        raise CharacterizationError(f"{', '.join(r.name for r in runs)}: no pair of plateaus at one temperature "
                          f"(within {SAME_TEMPERATURE_C:g} degC) reached once from below and once from above "
                          "in one switch-on (tagged plateau* segments); the bias hysteresis is not measured")
     estimate = combine(drifts)
@@ -131,7 +131,7 @@ def hysteresis(runs: Sequence[CharacterizedRun], processing: Processing) -> Para
 
 def validated_residual(runs: Sequence[CharacterizedRun], processing: Processing) -> Parameter:
     if len(runs) < 2:
-        raise ValueError(f"{', '.join(r.name for r in runs)}: one thermal profile only; the validated "
+        raise CharacterizationError(f"{', '.join(r.name for r in runs)}: one thermal profile only; the validated "
                          "residual needs a profile held out from the fit (two or more profiles)")
     worst: tuple[Drift, str] | None = None
     for held_out in runs:
@@ -142,7 +142,7 @@ def validated_residual(runs: Sequence[CharacterizedRun], processing: Processing)
         drift = run_drift(held_out.frame, fitted, processing, excluded, *_geometry(held_out),
                           _setup(held_out), name=held_out.name).compensated
         if not math.isfinite(drift.value_dph):
-            raise ValueError(f"{held_out.name}: no valid rows in tagged segments outside the warm-up; "
+            raise CharacterizationError(f"{held_out.name}: no valid rows in tagged segments outside the warm-up; "
                              "the validated residual is not measured")
         if worst is None or drift.value_dph > worst[0].value_dph:
             worst = (drift, held_out.name)
@@ -188,8 +188,8 @@ def _ramp_rates(run: CharacterizedRun) -> list[tuple[float, float]]:
 def ramp_rates(runs: Sequence[CharacterizedRun]) -> list[Parameter]:
     rates = sorted(r for run in runs for r in _ramp_rates(run))
     if not rates:
-        raise ValueError(f"{', '.join(r.name for r in runs)}: no tagged ramp* segment with a recorded chamber "
-                         "air ramp; the ramp rates covered are not known")
+        raise CharacterizationError(f"{', '.join(r.name for r in runs)}: no tagged ramp* segment with a recorded "
+                                    "chamber air ramp; the ramp rates covered are not known")
     listed = ", ".join(f"{r:.2f}" for r, _ in rates)
     method = (f"chamber air rate from 10 % to 90 % of each ramp* segment's excursion, degC/min: {listed}; "
               "U: each crossing known to one chamber sample interval")

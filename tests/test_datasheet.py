@@ -6,8 +6,8 @@ import math
 import pytest
 
 from compensation import characterize
-from compensation.characterize import CharacterizationError, characterize_each
-from compensation.datasheet import CharacterizedRun, Parameter
+from compensation.characterize import characterize_each
+from compensation.datasheet import CharacterizationError, CharacterizedRun, Parameter
 from reports.datasheet import NOT_SPECIFIED, DataSheetRow, conformity
 from reports.unit_types import DataSheetLimit, UnitTypeError, load_unit_types
 from reports.verdict import Verdict

@@ -16,8 +16,8 @@ from bench.commands import invoke
 from bench.config import load_bench_config
 from bench.engine.runner import RunStatus
 from bench.engine.start import start_run
-from compensation.characterize import characterize
-from compensation.datasheet import CharacterizedRun
+from compensation.characterize import characterize_each
+from compensation.datasheet import CharacterizationError, CharacterizedRun
 from tests.conftest import UNIT, write_bench_config
 
 FAST_THERMAL_WORLD = """\
@@ -89,7 +89,9 @@ def profiles(tmp_path_factory) -> list[Path]:
 @pytest.fixture(scope="module")
 def datasheet(profiles) -> dict:
     runs = characterized(profiles)
-    return {p.key: p for p in characterize([(r, ("thermal_model",)) for r in runs])}
+    parameters, notes = characterize_each([(r, ("thermal_model",)) for r in runs])
+    assert notes == []
+    return {p.key: p for p in parameters}
 
 
 def test_the_twins_hysteresis_is_recovered_within_its_uncertainty(datasheet):
@@ -122,8 +124,9 @@ def test_the_ramp_rates_covered_are_the_profiles_ramp_rates(datasheet):
 
 def test_one_profile_alone_is_refused_naming_the_run(profiles):
     runs = characterized(profiles[:1])
-    with pytest.raises(ValueError, match=f"{runs[0].name}: one thermal profile only"):
-        characterize([(r, ("thermal_model",)) for r in runs])
+    parameters, notes = characterize_each([(r, ("thermal_model",)) for r in runs])
+    assert parameters == [] and len(notes) == 1
+    assert notes[0].startswith(f"thermal_model: {runs[0].name}: one thermal profile only"), notes
 
 
 def test_a_profile_without_up_and_down_plateaus_is_refused_naming_it(profiles):
@@ -131,7 +134,7 @@ def test_a_profile_without_up_and_down_plateaus_is_refused_naming_it(profiles):
     run = characterized(profiles[:1])[0]
     run.frame.attrs["segment_labels"] = {n: label.replace("plateau", "dwell")
                                          for n, label in run.frame.attrs["segment_labels"].items()}
-    with pytest.raises(ValueError, match=f"{run.name}: no pair of plateaus"):
+    with pytest.raises(CharacterizationError, match=f"{run.name}: no pair of plateaus"):
         hysteresis([run], comp.Processing())
 
 
