@@ -6,9 +6,11 @@ is a statement about several runs together."""
 from collections.abc import Sequence
 
 from compensation.datasheet import Characterization, CharacterizedRun, Parameter
+from compensation.noise_datasheet import characterize_noise
 
 # tag -> characterization; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
+CHARACTERIZATIONS["noise"] = characterize_noise
 
 
 def characterize(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> list[Parameter]:
