@@ -8,6 +8,7 @@ procedure:
   description: 4+4 orientation sequence at +20 degC, 30 min per position.
   unit_type: RL-16
   acceptance: [orientation]
+  characterization: [noise]      # the dwells: Allan noise terms, in-run bias stability
 steps:
   - power_gyro: {power: off, label: gyro off (a separate switch-on)}
   - set_temperature: {setpoint_c: 20, ramp_c_per_min: 2, label: chamber to 20 degC}
