@@ -24,6 +24,8 @@ from compensation.filters import sample_interval
 from compensation.fit import WarmupBoundWarning
 from compensation.inputs import filtered, omega0, segments, valid_rows, window_of
 from compensation.metrics import residual_metrics
+from compensation.noise_model import NoiseFit, NoiseFitError, fit_noise
+from compensation.schema import META_GYRO
 from reports.runs import Run
 
 MODEL_NAMES = ("1", "3", "4")
@@ -52,6 +54,7 @@ class RunAnalysis:
     segment_starts_s: dict[str, float]    # segment label -> first uptime, s
     raw_adev: comp.AllanDeviation
     comp_adev: comp.AllanDeviation
+    comp_noise: NoiseFit | NoiseFitError   # IEEE Std 952 model of comp_adev, or why it has none
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,11 +74,24 @@ def analyse_run(run: Run, fit: comp.Fit | None, processing: comp.Processing,
     frame = run.frame
     bias = fit.bias_tc(frame) if fit is not None else np.zeros(len(frame))
     curves = _curves(frame, processing, bias, excluded)
+    comp_adev = comp.oadev(curves.comp_dph, curves.rate_hz)
     return RunAnalysis(run=run, evaluation=_evaluation(run.name, curves, _labels(frame), excluded), curves=curves,
                        omega0_by_segment=_omega0_by_segment(frame, processing, bias),
                        segment_starts_s=_segment_starts(frame),
                        raw_adev=comp.oadev(curves.raw_dph, curves.rate_hz),
-                       comp_adev=comp.oadev(curves.comp_dph, curves.rate_hz))
+                       comp_adev=comp_adev, comp_noise=_noise_fit(run, comp_adev, curves.rate_hz))
+
+
+def _noise_fit(run: Run, adev: comp.AllanDeviation, rate_hz: float) -> NoiseFit | NoiseFitError:
+    """The five-term noise model of the compensated residual's Allan deviation (pulse weight from the
+    recording), or the reason it cannot be fitted."""
+    weight = run.metadata.get(META_GYRO, {}).get("pulse_weight_arcsec")
+    if weight is None:
+        return NoiseFitError("the recording states no gyro pulse_weight_arcsec")
+    try:
+        return fit_noise([adev], 1.0 / rate_hz, float(weight))
+    except NoiseFitError as e:
+        return e
 
 
 def _curves(frame: pd.DataFrame, processing: comp.Processing, bias: np.ndarray,

@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
 
-from compensation.allan import FLICKER_FACTOR, SECONDS_PER_HOUR
+from compensation.allan import SECONDS_PER_HOUR
+from compensation.noise_model import NoiseFit, TermEstimate
 from reports.analysis import Curves
 from reports.decimate import min_max_trace
 
@@ -74,23 +75,30 @@ def model_comparison(ax: Axes, curves: Curves, by_model: dict[str, np.ndarray]) 
     _grid(ax)
 
 
-def allan(ax: Axes, raw, comp, arw_dpsh: float, bias_instability_dph: float, title: str) -> None:
-    """Overlapping Allan deviation, raw and compensated, with the ARW line and the flicker floor."""
+def allan(ax: Axes, raw, comp, noise: NoiseFit | None, title: str) -> None:
+    """Overlapping Allan deviation, raw and compensated, with the compensated residual's fitted
+    IEEE Std 952 model (solid over the taus fitted, dotted beyond)."""
     ax.loglog(raw.taus_s, raw.adev, "o-", ms=2.5, lw=0.9, color=RAW, label="raw")
     ax.loglog(comp.taus_s, comp.adev, "o-", ms=2.5, lw=0.9, color=COMP, label="compensated")
-    taus = comp.taus_s
-    if len(taus) and np.isfinite(arw_dpsh):
-        # sigma(tau) = N / sqrt(tau), N = ARW * sqrt(3600 s/h) (deg/sqrt(h) -> deg/h * sqrt(s))
-        ax.loglog(taus, arw_dpsh * np.sqrt(SECONDS_PER_HOUR) / np.sqrt(taus), ":", color="#555555", lw=0.8,
-                  label=f"ARW {arw_dpsh:.4f} deg/sqrt(h) (-1/2 line, read at 1 s)")
-    if len(taus) and np.isfinite(bias_instability_dph):
-        ax.axhline(FLICKER_FACTOR * bias_instability_dph, color="#555555", lw=0.8, ls="--",
-                   label=f"bias instability {bias_instability_dph:.4f} deg/h (floor / 0.664)")
+    if noise is not None and len(comp.taus_s):
+        taus = np.geomspace(comp.taus_s[0], comp.taus_s[-1], 200)
+        fitted = (taus >= noise.taus_s[0]) & (taus <= noise.taus_s[-1])
+        n = noise["arw_deg_per_rt_h"]
+        ax.loglog(taus, np.where(fitted, noise.adev(taus), np.nan), "-", color="#333333", lw=1.0,
+                  label=f"fitted model (IEEE 952), N {term_text(n)} deg/sqrt(h)")
+        ax.loglog(taus, np.where(fitted, np.nan, noise.adev(taus)), ":", color="#333333", lw=0.8)
     ax.set_xlabel("averaging time tau, s")
     ax.set_ylabel("Allan deviation, deg/h")
     ax.set_title(title)
     ax.legend(loc="lower left", frameon=False)
     ax.grid(True, which="both", color="#e4e4e4", linewidth=0.4)
+
+
+def term_text(e: TermEstimate) -> str:
+    """A fitted noise term as printed: value +- U (k = 2), or its upper bound."""
+    if e.resolved:
+        return f"{e.value:.3g} +- {e.u_k2:.2g}"
+    return f"< {e.value:.2g}"
 
 
 def overlay(ax: Axes, traces: list[tuple[str | None, np.ndarray, np.ndarray, str, str]], ylabel: str,

@@ -9,6 +9,7 @@ and the traceability of every input file.
 import math
 from datetime import UTC, datetime
 
+from compensation.noise_model import TERMS, NoiseFit
 from compensation.schema import META_BENCH, META_GYRO, META_INSTRUMENTS, META_SOFTWARE
 from reports import evidence, plots, thermal
 from reports.analysis import RunAnalysis
@@ -329,13 +330,24 @@ def allan_page(doc: Document, c: ReportContent) -> None:
     doc.heading("Allan deviation (overlapping, octave taus) of the residual")
     axes = doc.axes(3.9 * len(c.analyses[:2]), n=len(c.analyses[:2]), share_x=False)
     for ax, a in zip(axes, c.analyses[:2], strict=True):
-        m = a.evaluation.whole.compensated
-        plots.allan(ax, a.raw_adev, a.comp_adev, m.arw_dpsh, m.bias_instability_dph, a.run.name)
-    rows = [[a.run.name, side, num(getattr(a.evaluation.whole, side).arw_dpsh),
-             num(getattr(a.evaluation.whole, side).bias_instability_dph)]
-            for a in c.analyses for side in ("raw", "compensated")]
-    doc.table([Column("run", 0.5), Column("signal", 0.16), Column("ARW, deg/sqrt(h)", 0.17, "right"),
-               Column("bias instability, deg/h", 0.17, "right")], rows)
+        plots.allan(ax, a.raw_adev, a.comp_adev, a.comp_noise if isinstance(a.comp_noise, NoiseFit) else None,
+                    a.run.name)
+    doc.paragraph("Noise model of the compensated residual (IEEE Std 952 Annex C): AVAR = 3 Q^2/tau^2 + N^2/tau "
+                  "+ (2 ln2/pi) B^2 + K^2 tau/3 + R^2 tau^2/2, weighted by each tau's equivalent degrees of "
+                  "freedom, coefficients >= 0; value +- U (k = 2) from the fit covariance, '<' an upper bound "
+                  "where the data does not resolve the term. Over a whole run the residual's drift enters B, K "
+                  "and R; the data sheet reads the noise from the static dwells only.", size=7)
+    columns = [Column("run", 0.3), Column("taus fitted, s", 0.1, "right")] + [
+        Column(f"{t.name.split()[-1]}, {t.unit}", 0.12, "right") for t in TERMS]
+    rows = []
+    for a in c.analyses:
+        fit = a.comp_noise
+        if isinstance(fit, NoiseFit):
+            rows.append([a.run.name, f"{fit.taus_s[0]:g}-{fit.taus_s[-1]:g}",
+                         *(plots.term_text(e) for e in fit.estimates)])
+        else:
+            rows.append([a.run.name, f"not fitted: {fit}"] + [""] * len(TERMS))
+    doc.table(columns, rows, size=7)
 
 
 # --- traceability -------------------------------------------------------------------------------

@@ -501,3 +501,11 @@ def test_a_failure_while_writing_exits_4_and_leaves_no_pdf(unit, tmp_path):
     code = bench_main(["report", str(unit["sweep"]), str(unit["orientation"]),
                        "--calibration", str(unit["calibration"]), "--out", str(target)])
     assert code == 6 and list(tmp_path.iterdir()) == []
+
+
+def test_the_allan_page_prints_the_fitted_noise_model_not_the_slope_reading(passing, passing_text):
+    assert "Noise model of the compensated residual (IEEE Std 952 Annex C)" in passing_text
+    assert "read at 1 s" not in passing_text and "floor / 0.664" not in passing_text
+    for a in passing.analyses:   # each run's row: its taus and the five terms, each a value +- U or a bound
+        assert flat(a.run.name) in flat(passing_text) and not isinstance(a.comp_noise, Exception)
+        assert len(a.comp_noise.estimates) == 5
