@@ -13,6 +13,7 @@ from bench.config import load_bench_config
 from bench.engine.start import start_run
 from compensation.characterize import characterize
 from compensation.datasheet import CharacterizedRun
+from compensation.noise_datasheet import static_pieces
 from compensation.noise_model import NoiseFitError
 from drivers.sim.gyro_physics import GyroParams
 from tests.conftest import REPO, UNIT, write_bench_config
@@ -77,3 +78,13 @@ def test_a_run_without_omega0_is_refused_by_name(orientation_run):
     frame = orientation_run.frame.drop(columns="omega0_dph")
     with pytest.raises(NoiseFitError, match=f"{orientation_run.name}: no omega0_dph"):
         characterize([(CharacterizedRun(orientation_run.name, "orientation_4x4", frame), ["noise"])])
+
+
+def test_a_hold_inside_a_dwell_splits_it_so_no_allan_window_spans_the_gap(orientation_run):
+    frame = orientation_run.frame.copy()
+    whole = static_pieces(orientation_run)
+    first = frame.index[frame["segment"] == 1]          # the N dwell, 7.5 min
+    frame.loc[first[210:240], "valid"] = False          # 30 s on hold: two pieces of 3.5 min
+    split = static_pieces(CharacterizedRun(orientation_run.name, "orientation_4x4", frame))
+    assert len(split) == len(whole) + 1
+    assert sum(map(len, split)) == sum(map(len, whole)) - 30
