@@ -16,10 +16,10 @@ pulled Q 20 % low and N 13 % high).
 
 Uncertainty: the weighted fit's covariance on the resolved terms, scaled by the reduced chi-square
 when that exceeds 1 (the power-law model does not describe the data within its scatter), U = 2 u.
-The octave taus' estimates are correlated, which this covariance ignores; benchmarks/bench_noise_model.py
-measures how often the interval holds the truth. A term is resolved when its coefficient exceeds its
-own U; otherwise it is reported as an upper bound (coefficient + U, the term refitted in), never as a
-value with an interval.
+The octave taus' estimates are correlated, which this covariance ignores: on the twin's noise U held
+the truth in 80-98 % of seeds, not 95 % (benchmarks/bench_noise_model.py, ADR 0022). A term is
+resolved when its coefficient exceeds its own U; otherwise it is reported as an upper bound
+(coefficient + U, the term refitted in), never as a value with an interval.
 """
 
 import math
@@ -84,11 +84,11 @@ class NoiseFit:
 
 
 class NoiseFitError(ValueError):
-    """The data cannot give a noise model (too few taus)."""
+    """The data cannot give a noise model (too few usable taus, no static data); names what is missing."""
 
 
 MIN_TAUS = 3                # below that not even Q and N can be told apart
-# Longest tau fitted, as a fraction of the shortest record: the weights already give long taus
+# Longest tau a record contributes to, as a fraction of its length: the weights already give long taus
 # their few degrees of freedom, but beyond a quarter the chi-square of a single record has fewer
 # than about 2 (random walk) to 8 (white rate), too skewed for a least-squares weight.
 MAX_TAU_FRACTION = 1 / 4
@@ -96,11 +96,10 @@ MAX_TAU_FRACTION = 1 / 4
 
 def fit_noise(deviations: list[AllanDeviation], tau0_s: float, pulse_weight_arcsec: float,
               max_tau_fraction: float = MAX_TAU_FRACTION) -> NoiseFit:
-    """The five-term model from one or more independent records' Allan deviations (octave factors
-    of the shortest one are used for all); taus beyond `max_tau_fraction` of the shortest record are
-    left out, as elsewhere in the analysis, and so are the short taus where the pulse count's
-    quantization error is still correlated (`quantization_min_tau`). NoiseFitError when fewer than
-    MIN_TAUS taus remain."""
+    """The five-term model from one or more independent records' Allan deviations (octave taus, as
+    `oadev` gives them): each record counts at the taus up to `max_tau_fraction` of its length; the
+    short taus where the pulse count's quantization error is still correlated are left out
+    (`quantization_min_tau`). NoiseFitError when fewer than MIN_TAUS taus remain."""
     taus, avar, n_samples = _pooled(deviations, tau0_s, max_tau_fraction)
     keep = np.ones(len(taus), bool)
     fit = _fit(taus, avar, n_samples, tau0_s)
