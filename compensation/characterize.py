@@ -5,17 +5,12 @@ is a statement about several runs together."""
 
 from collections.abc import Sequence
 
-from compensation.datasheet import Characterization, CharacterizedRun, Parameter
+from compensation.datasheet import Characterization, CharacterizationError, CharacterizedRun, Parameter
 from compensation.noise_datasheet import characterize_noise
 
 # tag -> characterization; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
 CHARACTERIZATIONS["noise"] = characterize_noise
-
-
-class CharacterizationError(ValueError):
-    """The runs cannot give a characterization's parameters; the message names the run and what is
-    missing (a data sheet never shows a made-up number)."""
 
 
 def characterize_each(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> tuple[list[Parameter], list[str]]:

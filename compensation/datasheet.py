@@ -45,5 +45,11 @@ class CharacterizedRun:
     frame: pd.DataFrame
 
 
+class CharacterizationError(ValueError):
+    """The runs cannot give a characterization's parameters; the message names the run and what is
+    missing (a data sheet never shows a made-up number). Here, beside the contract, so an analysis
+    module can raise it without importing the registry that imports it."""
+
+
 # One characterization: the runs whose procedure declares its tag -> the parameters they measure.
 Characterization = Callable[[Sequence[CharacterizedRun]], list[Parameter]]

@@ -29,6 +29,7 @@ import numpy as np
 from scipy import optimize
 
 from compensation.allan import FLICKER_FACTOR, AllanDeviation
+from compensation.datasheet import CharacterizationError
 from compensation.noise import NoiseModel, gauss_markov_avar
 
 COVERAGE_FACTOR = 2.0
@@ -83,7 +84,7 @@ class NoiseFit:
         return np.sqrt(_design(np.asarray(taus_s, dtype=np.float64)) @ self.coefficients)
 
 
-class NoiseFitError(ValueError):
+class NoiseFitError(CharacterizationError):
     """The data cannot give a noise model (too few usable taus, no static data); names what is missing."""
 
 

@@ -1,7 +1,7 @@
 """The data sheet's noise parameters from a real run of the shipped 4+4 procedure on the simulated
 bench (dwells cut to a quarter, speed 2000, seed 7): the twin's quantization and angle random walk
 are recovered within their U, what 7.5 min dwells cannot resolve is an upper bound, and a run
-without static data is refused by name."""
+without static data is refused by name (a note on the data sheet, the other characterizations go on)."""
 
 import math
 import warnings
@@ -11,9 +11,9 @@ import pytest
 import compensation as comp
 from bench.config import load_bench_config
 from bench.engine.start import start_run
-from compensation.characterize import characterize
+from compensation.characterize import characterize_each
 from compensation.datasheet import CharacterizedRun
-from compensation.noise_datasheet import static_pieces
+from compensation.noise_datasheet import characterize_noise, static_pieces
 from compensation.noise_model import NoiseFitError
 from drivers.sim.gyro_physics import GyroParams
 from tests.conftest import REPO, UNIT, write_bench_config
@@ -35,7 +35,9 @@ def orientation_run(tmp_path_factory) -> CharacterizedRun:
 
 @pytest.fixture(scope="module")
 def parameters(orientation_run):
-    return {p.key: p for p in characterize([(orientation_run, ["acceptance", "noise"])])}
+    found, notes = characterize_each([(orientation_run, ["acceptance", "noise"])])
+    assert notes == []
+    return {p.key: p for p in found}
 
 
 def test_quantization_is_recovered_within_its_u(parameters):
@@ -70,14 +72,15 @@ def test_in_run_bias_stability_comes_with_its_u(parameters):
 def test_a_run_without_static_segments_is_refused_by_name(orientation_run):
     frame = orientation_run.frame.copy()
     frame.attrs = {**frame.attrs, "segment_labels": {k: "warmup" for k in frame.attrs["segment_labels"]}}
-    with pytest.raises(NoiseFitError, match=f"{orientation_run.name}: no static segment"):
-        characterize([(CharacterizedRun(orientation_run.name, "orientation_4x4", frame), ["noise"])])
+    found, notes = characterize_each([(CharacterizedRun(orientation_run.name, "orientation_4x4", frame), ["noise"])])
+    assert found == [] and len(notes) == 1
+    assert notes[0].startswith(f"noise: {orientation_run.name}: no static segment")
 
 
 def test_a_run_without_omega0_is_refused_by_name(orientation_run):
     frame = orientation_run.frame.drop(columns="omega0_dph")
     with pytest.raises(NoiseFitError, match=f"{orientation_run.name}: no omega0_dph"):
-        characterize([(CharacterizedRun(orientation_run.name, "orientation_4x4", frame), ["noise"])])
+        characterize_noise([CharacterizedRun(orientation_run.name, "orientation_4x4", frame)])
 
 
 def test_a_hold_inside_a_dwell_splits_it_so_no_allan_window_spans_the_gap(orientation_run):
