@@ -6,10 +6,12 @@ is a statement about several runs together."""
 from collections.abc import Sequence
 
 from compensation.datasheet import Characterization, CharacterizationError, CharacterizedRun, Parameter
+from compensation.noise_datasheet import characterize_noise
 from compensation.thermal_model import characterize_thermal_model
 
-# tag -> characterization; each analysis module registers its own.
+# tag -> characterization, in the data sheet's order; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
+CHARACTERIZATIONS["noise"] = characterize_noise
 CHARACTERIZATIONS["thermal_model"] = characterize_thermal_model
 
 

@@ -15,7 +15,8 @@ import pandas as pd
 
 class CharacterizationError(ValueError):
     """The runs cannot give a characterization's parameters; the message names the run and what is
-    missing (a data sheet never shows a made-up number)."""
+    missing (a data sheet never shows a made-up number). Here, beside the contract, so an analysis
+    module can raise it without importing the registry that imports it."""
 
 
 @dataclass(frozen=True)
