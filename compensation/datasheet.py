@@ -29,6 +29,7 @@ class Parameter:
     method: str              # one line: what was computed from what, the standard's clause if any
     procedure: str           # procedure name(s) whose data it came from
     runs: tuple[str, ...]    # run folder names
+    upper_bound: bool = False  # the data bound the parameter but did not resolve it: value is the bound
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -39,7 +40,8 @@ class Parameter:
     @classmethod
     def from_dict(cls, d: dict) -> "Parameter":
         u = d.get("u_k2")
-        return cls(**{**d, "u_k2": math.nan if u is None else float(u), "runs": tuple(d["runs"])})
+        return cls(**{**d, "u_k2": math.nan if u is None else float(u), "runs": tuple(d["runs"]),
+                      "upper_bound": bool(d.get("upper_bound", False))})
 
 
 @dataclass(frozen=True)

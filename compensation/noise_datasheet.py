@@ -92,7 +92,7 @@ def _term_parameters(fit: NoiseFit, n_pieces: int, procedure: str, runs: tuple[s
         else:
             out.append(Parameter(e.term.key, f"{e.term.name} (upper bound)", e.value, e.term.unit, math.nan,
                                  f"{base}; not resolved by the data: value is the upper bound (coefficient + U, "
-                                 "k = 2)", procedure, runs))
+                                 "k = 2)", procedure, runs, upper_bound=True))
     return out
 
 

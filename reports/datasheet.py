@@ -51,6 +51,9 @@ def conformity(p: Parameter, limit: DataSheetLimit | None, rule: str) -> Verdict
     """The parameter against its limit under the decision rule; the worst side of a range decides."""
     if limit is None:
         return None
+    if p.upper_bound:   # the bound shows value <= bound: it conforms to an upper limit it is below, no more
+        upper = limit.max_abs if limit.max_abs is not None else limit.max
+        return Verdict.PASS if upper is not None and limit.min is None and p.value <= upper else Verdict.INCOMPLETE
     if limit.max_abs is not None:
         return judge(abs(p.value), p.u_k2, limit.max_abs, rule)
     sides = []
@@ -64,5 +67,11 @@ def conformity(p: Parameter, limit: DataSheetLimit | None, rule: str) -> Verdict
 _WORST_FIRST = (Verdict.INCOMPLETE, Verdict.FAIL, Verdict.CONDITIONAL_FAIL, Verdict.CONDITIONAL_PASS)
 
 
+def value_text(p: Parameter) -> str:
+    return f"< {p.value:.4g}" if p.upper_bound else f"{p.value:.4g}"
+
+
 def u_text(p: Parameter) -> str:
+    if p.upper_bound:
+        return "upper bound"
     return "not evaluated" if math.isnan(p.u_k2) else f"{p.u_k2:.3g}"

@@ -15,7 +15,7 @@ from reports import evidence, plots, thermal
 from reports.analysis import RunAnalysis
 from reports.content import ReportContent
 from reports.coverage import RunCoverage
-from reports.datasheet import u_text
+from reports.datasheet import u_text, value_text
 from reports.numbers import DASH, num, percent
 from reports.pdf import Column, Document
 from reports.runs import Run
@@ -120,7 +120,7 @@ def datasheet(doc: Document, c: ReportContent) -> None:
     if not sheet.rows and not sheet.notes:
         return
     doc.heading("Data sheet (IEEE Std 647)")
-    rows = [[f"{r.parameter.name} [{r.parameter.unit}]", f"{r.parameter.value:.4g}", u_text(r.parameter),
+    rows = [[f"{r.parameter.name} [{r.parameter.unit}]", value_text(r.parameter), u_text(r.parameter),
              r.limit.describe() if r.limit else DASH, r.conformity_text, r.parameter.method,
              f"{r.parameter.procedure}: {', '.join(r.parameter.runs)}"] for r in sheet.rows]
     colors = {n: VERDICT_COLORS[r.conformity] for n, r in enumerate(sheet.rows)

@@ -77,3 +77,13 @@ def test_a_characterization_that_cannot_measure_is_a_note_and_the_others_still_m
     params, notes = characterize_each([(run, ("scale_factor", "noise")), (run, ("noise",))])
     assert [p.key for p in params] == ["n_2"]
     assert notes == ["scale_factor: 20261223T000000Z_x: no rate plateau recorded"]
+
+
+def test_an_upper_bound_conforms_to_an_upper_limit_above_it_and_is_incomplete_otherwise():
+    bound = Parameter(key="b_dph", name="bias instability (upper bound)", value=0.02, unit="deg/h", u_k2=math.nan,
+                      method="not resolved", procedure="p", runs=("r",), upper_bound=True)
+    assert conformity(bound, DataSheetLimit(max=0.05), "guarded") == Verdict.PASS
+    assert conformity(bound, DataSheetLimit(max=0.01), "guarded") == Verdict.INCOMPLETE   # cannot tell
+    assert conformity(bound, DataSheetLimit(min=0.001), "guarded") == Verdict.INCOMPLETE
+    back = Parameter.from_dict(bound.as_dict())
+    assert back.upper_bound and math.isnan(back.u_k2) and back.value == bound.value

@@ -61,13 +61,13 @@ def print_sheet(sheet) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from reports.datasheet import u_text
+    from reports.datasheet import u_text, value_text
 
     table = Table()
     for column in ("parameter", "value", "U (k=2)", "unit", "limit", "conformity", "method"):
         table.add_column(column, justify="right" if column in ("value", "U (k=2)") else "left")
     for r in sheet.rows:
         p = r.parameter
-        table.add_row(p.name, f"{p.value:.4g}", u_text(p), p.unit, r.limit.describe() if r.limit else "-",
+        table.add_row(p.name, value_text(p), u_text(p), p.unit, r.limit.describe() if r.limit else "-",
                       r.conformity_text, p.method)
     Console().print(table)
