@@ -5,10 +5,16 @@ is a statement about several runs together."""
 
 from collections.abc import Sequence
 
+from compensation.bias_temperature import bias_temperature
 from compensation.datasheet import Characterization, CharacterizedRun, Parameter
+from compensation.repeatability import repeatability
+from compensation.warmup import warmup
 
 # tag -> characterization; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
+CHARACTERIZATIONS["bias_temperature"] = bias_temperature
+CHARACTERIZATIONS["warmup"] = warmup
+CHARACTERIZATIONS["repeatability"] = repeatability
 
 
 def characterize(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> list[Parameter]:

@@ -5,6 +5,7 @@ procedure:
   description: Switch-on at +20 degC, six hours of self-heating, table at N.
   unit_type: RL-16
   acceptance: [warmup]
+  characterization: [warmup]
 steps:
   - move: {orientation: N, label: table to N}
   - set_temperature: {setpoint_c: 20, ramp_c_per_min: 2, label: chamber to 20 degC}

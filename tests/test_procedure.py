@@ -40,7 +40,8 @@ def test_broken_examples_are_all_listed():
 
 def test_the_procedures_of_the_design_are_shipped_the_nightly_as_calibration_and_verification():
     assert {p.stem for p in SHIPPED} == {"thermal_sweep", "orientation_4x4", "static_warmup",
-                                         "nightly_calibration", "short_sweep", "design_revision", "sensor_placement"}
+                                         "nightly_calibration", "short_sweep", "design_revision", "sensor_placement",
+                                         "turn_on_repeatability"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
