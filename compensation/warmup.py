@@ -30,11 +30,11 @@ from compensation.filters import LowPass
 from compensation.noise import NoiseModel
 from compensation.uncertainty import COVERAGE_FACTOR, MONTE_CARLO_TRIALS
 
-# deg/h: settled means within 0.02 deg/h, under half the RL-16's 0.05 deg/h drift requirement and about
-# four times the 600 s filtered bias' noise (bias instability 0.005 deg/h), so noise alone seldom
-# leaves the band once the unit has settled.
+# deg/h: under half the RL-16's 0.05 deg/h drift requirement, and about 3.5 times the noise of the bias
+# through WARMUP_FILTER (ARW 0.003 deg/sqrt(h) leaves 0.004 deg/h over 1800 s, bias instability about as
+# much), so noise alone seldom leaves the band once the unit has settled.
 WARMUP_BAND_DPH = 0.02
-WARMUP_FILTER = LowPass(cutoff_period_s=600.0)   # takes out ARW and the fastest bias wander
+WARMUP_FILTER = LowPass()   # the acceptance's low-pass (1800 s cutoff period): ARW and fast wander out
 SETTLED_S = 1800.0          # s: the record's end over which the settled bias is averaged
 MAX_START_S = 120.0         # s: a record must start this soon after switch-on to see the warm-up
 ONE_TEMPERATURE_C = 3.0     # degC: largest housing change of a switch-on at one chamber temperature
