@@ -30,9 +30,10 @@ from compensation.filters import LowPass
 from compensation.noise import NoiseModel
 from compensation.uncertainty import COVERAGE_FACTOR, MONTE_CARLO_TRIALS
 
-# deg/h: under half the RL-16's 0.05 deg/h drift requirement, and about 3.5 times the noise of the bias
-# through WARMUP_FILTER (ARW 0.003 deg/sqrt(h) leaves 0.004 deg/h over 1800 s, bias instability about as
-# much), so noise alone seldom leaves the band once the unit has settled.
+# deg/h: under half the RL-16's 0.05 deg/h drift requirement. The noise of the filtered bias less its
+# settled mean is about 0.007 deg/h (ARW 0.003 deg/sqrt(h) through WARMUP_FILTER and over the settled
+# window, bias instability wander between the two), so the band is about 3 sigma: a late noise excursion
+# can lengthen one switch-on's figure, which the switch-ons' scatter then carries into U.
 WARMUP_BAND_DPH = 0.02
 WARMUP_FILTER = LowPass()   # the acceptance's low-pass (1800 s cutoff period): ARW and fast wander out
 SETTLED_S = 1800.0          # s: the record's end over which the settled bias is averaged

@@ -9,7 +9,6 @@ procedure:
     30 min plateaus; table at N throughout.
   unit_type: RL-16
   acceptance: [sweep]
-  characterization: [bias_temperature]
 steps:
   - power_gyro: {power: off, label: gyro off (a separate switch-on)}
   - move: {orientation: N, label: table to N}

@@ -8,7 +8,6 @@ procedure:
     Table at N (sensitive axis 55 deg from vertical toward north) throughout.
   unit_type: RL-16
   acceptance: [sweep]
-  characterization: [bias_temperature]
 steps:
   - move: {orientation: N, label: table to N}
   - set_temperature: {setpoint_c: 20, ramp_c_per_min: 2, label: chamber to 20 degC}

@@ -1,8 +1,10 @@
 # Turn-on to turn-on repeatability (IEEE Std 647): three power cycles at +20, -40 and +50 degC. Each
 # cycle: gyro off for 3 h, so the unit cools to the chamber (its slowest thermal lag is about 1 h:
-# 5 % of the self-heating is left), switch-on, a 4 h warm-up, then 1 h of settled bias. Table at N.
+# 5 % of the self-heating is left), switch-on, a 4 h warm-up, then 1 h of settled bias. A new chamber
+# temperature first gets 3 h more with the gyro off (after a 60 degC change, 3 h leave 3 degC to go,
+# 6 h 0.2 degC), so its first switch-on starts from equilibrium like the others. Table at N.
 # The same data gives the warm-up time per temperature and, from the settled biases at three
-# temperatures, the bias temperature sensitivity. About 73 h at 1x.
+# temperatures, the bias temperature sensitivity. About 85 h at 1x (bench validate).
 procedure:
   name: turn_on_repeatability
   version: "1.0"
@@ -15,6 +17,7 @@ steps:
   - power_gyro: {power: off, label: gyro off}
   - move: {orientation: N, label: table to N}
   - set_temperature: {setpoint_c: 20, ramp_c_per_min: 3, label: chamber to +20 degC}
+  - soak: {tolerance_c: 0.5, hold_min: 180, timeout_min: 300, label: "gyro off: the unit settles to +20 degC"}
   - loop:
       over: {n: [1, 2, 3]}
       steps:
@@ -24,6 +27,7 @@ steps:
         - record: {duration_min: 240, segment: "warmup_+20_${n}", label: warm-up}
         - record: {duration_min: 60, segment: "settled_+20_${n}", label: settled bias}
   - set_temperature: {setpoint_c: -40, ramp_c_per_min: 3, label: chamber to -40 degC}
+  - soak: {tolerance_c: 0.5, hold_min: 180, timeout_min: 300, label: "gyro off: the unit settles to -40 degC"}
   - loop:
       over: {n: [1, 2, 3]}
       steps:
@@ -33,6 +37,7 @@ steps:
         - record: {duration_min: 240, segment: "warmup_-40_${n}", label: warm-up}
         - record: {duration_min: 60, segment: "settled_-40_${n}", label: settled bias}
   - set_temperature: {setpoint_c: 50, ramp_c_per_min: 3, label: chamber to +50 degC}
+  - soak: {tolerance_c: 0.5, hold_min: 180, timeout_min: 300, label: "gyro off: the unit settles to +50 degC"}
   - loop:
       over: {n: [1, 2, 3]}
       steps:

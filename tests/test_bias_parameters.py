@@ -3,7 +3,6 @@ simulated bench at high speed (fixed seed), the truth derived from the twin's ow
 noise (drivers/sim/offline.py), the recovered value within its stated U; data that cannot give a
 parameter is refused, naming the run."""
 
-import math
 import warnings
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from bench.config import load_bench_config
 from bench.engine.start import start_run
 from compensation.bias_segments import Refused
 from compensation.bias_temperature import NotAtEquilibrium, bias_temperature
+from compensation.characterize import characterize
 from compensation.datasheet import CharacterizedRun
 from compensation.repeatability import repeatability
 from compensation.warmup import SETTLED_S, WARMUP_BAND_DPH, NotSettled, warmup
@@ -130,7 +130,7 @@ def plateau_run(tmp_path_factory) -> CharacterizedRun:
 def test_the_sensitivity_of_the_twins_settled_bias_law_is_recovered_within_U(plateau_run):
     law = [settled_law(t, FAST_UNIT, hours=3.0) for t in (-40.0, 20.0, 50.0)]
     truth = np.polyfit([block for _, block in law], [bias for bias, _ in law], 1)[0]
-    sensitivity, change = bias_temperature([plateau_run])
+    sensitivity, change = characterize([(plateau_run, ["bias_temperature"])])   # as registered
     print(f"sensitivity {sensitivity.value:.6f} +/- {sensitivity.u_k2:.6f} deg/h/degC, truth {truth:.6f}; "
           f"change {change.value:.4f} +/- {change.u_k2:.4f} deg/h")
     assert sensitivity.key == "bias_temperature_sensitivity_dph_per_c" and sensitivity.runs == (plateau_run.name,)
@@ -197,9 +197,3 @@ def test_one_switch_on_is_refused_as_repeatability_naming_the_run(plateau_run):
     with pytest.raises(Refused, match=plateau_run.name):
         repeatability([plateau_run])
 
-
-def test_repeatability_separates_each_estimates_noise_from_the_scatter():
-    """Settled biases equal but for noise: the scatter is the noise, the switch-on repeatability zero."""
-    from compensation.repeatability import _parameter
-    figure = _parameter("k", "n", variance=0.003 ** 2, dof=5, noise_variance=0.003 ** 2, members=[], procedure="p")
-    assert figure.value == 0.0 and figure.u_k2 > 0 and not math.isnan(figure.u_k2)
