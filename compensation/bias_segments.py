@@ -92,8 +92,8 @@ def segment_biases(run: CharacterizedRun, prefixes: tuple[str, ...], rr: RunResi
     block = 0.5 * (run.frame["t1_c"].to_numpy(np.float64) + run.frame["t2_c"].to_numpy(np.float64))[valid]
     housing = run.frame["housing_c"].to_numpy(np.float64)[valid]
     periods = switch_ons(rr)
-    chosen = {label: rr.rows_of(number) for number, label in sorted(labels.items())
-              if label.startswith(prefixes) and rr.rows_of(number).sum() > 2}
+    chosen = {label: rr.rows_of(number) for number, label in sorted(labels.items()) if label.startswith(prefixes)}
+    chosen = {label: rows for label, rows in chosen.items() if rows.sum() > 2}
     if not chosen:
         return []
     noise = segment_noise(rr, list(chosen.values()))

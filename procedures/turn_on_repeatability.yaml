@@ -26,6 +26,7 @@ steps:
         - power_gyro: {power: on, label: "switch-on ${n} at +20 degC"}
         - record: {duration_min: 240, segment: "warmup_+20_${n}", label: warm-up}
         - record: {duration_min: 60, segment: "settled_+20_${n}", label: settled bias}
+  - power_gyro: {power: off, label: gyro off for the change of temperature}
   - set_temperature: {setpoint_c: -40, ramp_c_per_min: 3, label: chamber to -40 degC}
   - soak: {tolerance_c: 0.5, hold_min: 180, timeout_min: 300, label: "gyro off: the unit settles to -40 degC"}
   - loop:
@@ -36,6 +37,7 @@ steps:
         - power_gyro: {power: on, label: "switch-on ${n} at -40 degC"}
         - record: {duration_min: 240, segment: "warmup_-40_${n}", label: warm-up}
         - record: {duration_min: 60, segment: "settled_-40_${n}", label: settled bias}
+  - power_gyro: {power: off, label: gyro off for the change of temperature}
   - set_temperature: {setpoint_c: 50, ramp_c_per_min: 3, label: chamber to +50 degC}
   - soak: {tolerance_c: 0.5, hold_min: 180, timeout_min: 300, label: "gyro off: the unit settles to +50 degC"}
   - loop:

@@ -143,8 +143,10 @@ def test_the_sensitivity_of_the_twins_settled_bias_law_is_recovered_within_U(pla
 def test_plateaus_not_at_equilibrium_are_refused_naming_the_run(tmp_path):
     """The shipped short sweep's 30 min plateaus (cut to 1 %) follow a chamber that just stopped moving."""
     run = bench_run(tmp_path, REPO / "procedures/short_sweep.yaml", duration_scale=0.01)
-    with pytest.warns(NotAtEquilibrium, match="plateau_-40"), pytest.raises(Refused, match=run.name):
+    with pytest.warns(NotAtEquilibrium) as left_out, pytest.raises(Refused, match=run.name):
         bias_temperature([run])
+    assert {str(w.message).split(": ")[1].split()[0] for w in left_out} == {"plateau_-40", "plateau_+50",
+                                                                              "plateau_+20"}
 
 
 # --- warm-up time --------------------------------------------------------------------------------
