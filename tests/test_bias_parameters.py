@@ -91,10 +91,12 @@ steps:
 """
 
 
-def bench_run(folder: Path, procedure: str | Path, world: str = "", duration_scale: float = 1.0) -> CharacterizedRun:
+def bench_run(folder: Path, procedure: str | Path, world: str = "", duration_scale: float = 1.0,
+              seed: int = 7) -> CharacterizedRun:
     """`procedure` (YAML text or a path) run on the simulated bench with `world` as its world model."""
     folder.mkdir(parents=True, exist_ok=True)
     config = write_bench_config(folder, speed=SPEED, sample_rate_hz=0.5)
+    config.write_text(config.read_text().replace("seed: 7", f"seed: {seed}"))   # another night's twin
     (folder / "world_sim.yaml").write_text(world)
     if isinstance(procedure, str):
         path = folder / "procedure.yaml"
@@ -199,3 +201,13 @@ def test_one_switch_on_is_refused_as_repeatability_naming_the_run(plateau_run):
     with pytest.raises(Refused, match=plateau_run.name):
         repeatability([plateau_run])
 
+
+
+def test_repeatability_pools_the_switch_ons_of_several_nights(tmp_path):
+    world = FAST_WORLD + f"  turn_on_bias_sigma_dph: {TURN_ON_SIGMA_DPH}\n"
+    three = CYCLES.replace("[1, 2, 3, 4, 5, 6]", "[1, 2, 3]")
+    nights = [bench_run(tmp_path / f"night{seed}", three, world=world, seed=seed) for seed in (11, 12)]
+    (figure,) = repeatability(nights)
+    print(f"two nights: repeatability {figure.value:.4f} +/- {figure.u_k2:.4f} deg/h, truth {TURN_ON_SIGMA_DPH}")
+    assert figure.runs == tuple(night.name for night in nights) and "of 6 switch-ons" in figure.method
+    assert abs(figure.value - TURN_ON_SIGMA_DPH) <= figure.u_k2
