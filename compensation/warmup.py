@@ -30,10 +30,11 @@ from compensation.filters import LowPass
 from compensation.noise import NoiseModel
 from compensation.uncertainty import COVERAGE_FACTOR, MONTE_CARLO_TRIALS
 
-# deg/h: under half the RL-16's 0.05 deg/h drift requirement. The noise of the filtered bias less its
-# settled mean is about 0.007 deg/h (ARW 0.003 deg/sqrt(h) through WARMUP_FILTER and over the settled
-# window, bias instability wander between the two), so the band is about 3 sigma: a late noise excursion
-# can lengthen one switch-on's figure, which the switch-ons' scatter then carries into U.
+# deg/h: under half the RL-16's 0.05 deg/h drift requirement. The filtered bias less its settled mean
+# scatters by 0.0087 deg/h on the twin's nominal noise (ARW 0.003 deg/sqrt(h), 3 x 0.003 deg/h
+# Gauss-Markov; Monte Carlo, 1800 s filter; 0.0116 with a 600 s one), so the band is only about 2.3
+# sigma: a late noise excursion can lengthen one switch-on's figure, which the switch-ons' scatter
+# then carries into U.
 WARMUP_BAND_DPH = 0.02
 WARMUP_FILTER = LowPass()   # the acceptance's low-pass (1800 s cutoff period): ARW and fast wander out
 SETTLED_S = 1800.0          # s: the record's end over which the settled bias is averaged
