@@ -17,7 +17,7 @@ import yaml
 import compensation as comp
 from bench.config import load_bench_config
 from bench.engine.start import start_run
-from compensation.characterize import characterize
+from compensation.characterize import characterize_each
 from compensation.datasheet import CharacterizedRun
 from drivers.sim.gyro_physics import GyroParams
 
@@ -42,15 +42,17 @@ def main(speed: float, duration_scale: float) -> None:
         frame = comp.load(outcome.run_dir)
         bench_s = frame.attrs["chamber"].time_s
         run = CharacterizedRun(outcome.run_dir.name, "turn_on_repeatability", frame)
-        parameters = characterize([(run, ["repeatability", "warmup", "bias_temperature"])])
+        parameters, notes = characterize_each([(run, ["repeatability", "warmup", "bias_temperature"])])
     print(f"{len(frame)} rows of 1 s; chamber profile {len(bench_s)} points")
     for w in seen:
         print(f"warning: {w.message}")
+    for note in notes:
+        print(f"refused: {note}")
     for p in parameters:
         print(f"{p.key}: {p.value:.6g} +/- {p.u_k2:.3g} {p.unit}   [{p.method}]")
     print(f"truth: turn_on_bias_sigma_dph {GyroParams().turn_on_bias_sigma_dph} (switch-on offsets; the "
-          f"warm-up scale {GyroParams().turn_on_warmup_sigma} adds a little); sensitivity of the settled law "
-          "0.003011 deg/h/degC (tests/test_bias_parameters.py: settled_law)")
+          f"warm-up scale {GyroParams().turn_on_warmup_sigma} adds a little); the settled law's sensitivity: "
+          "tests/test_bias_parameters.py (settled_law; 0.003057 deg/h/degC on main at 0febe1c)")
 
 
 if __name__ == "__main__":

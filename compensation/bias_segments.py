@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from compensation.datasheet import CharacterizedRun
+from compensation.datasheet import CharacterizationError, CharacterizedRun
 from compensation.inputs import Processing
 from compensation.measurands import RunResidual, SetupUncertainty
 from compensation.noise import NoiseModel, residual_noise_model
@@ -23,10 +23,6 @@ from compensation.schema import META_BENCH, META_GYRO
 from compensation.uncertainty import monte_carlo_noise_batch
 
 TEMPERATURE_STEP_C = 5.0   # switch-ons whose housing reads within this grid step share a temperature
-
-
-class Refused(ValueError):
-    """The data cannot give the parameter; the message names the run(s) and what is missing."""
 
 
 @dataclass(frozen=True)
@@ -64,8 +60,8 @@ def bias_residual(run: CharacterizedRun) -> RunResidual:
     missing = [key for key, section in (("site_latitude_deg", bench), ("fixture_tilt_deg", bench),
                                         ("pulse_weight_arcsec", gyro)) if key not in section]
     if missing or "omega0_dph" not in run.frame:
-        raise Refused(f"{run.name}: no bias without Omega_0 from the table geometry "
-                      f"(missing {', '.join(missing) or 'table angles'})")
+        raise CharacterizationError(f"{run.name}: no bias without Omega_0 from the table geometry "
+                                    f"(missing {', '.join(missing) or 'table angles'})")
     setup, _ = SetupUncertainty.from_bench_metadata(bench)
     return RunResidual(run.frame, None, Processing(), float(bench["site_latitude_deg"]),
                        float(bench["fixture_tilt_deg"]), float(gyro["pulse_weight_arcsec"]), setup)

@@ -20,8 +20,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from compensation.bias_segments import Refused, SegmentBias, segment_biases
-from compensation.datasheet import CharacterizedRun, Parameter
+from compensation.bias_segments import SegmentBias, segment_biases
+from compensation.datasheet import CharacterizationError, CharacterizedRun, Parameter
 from compensation.uncertainty import COVERAGE_FACTOR
 
 # degC/h: a plateau at equilibrium. The RL-16's slowest thermal lag is about 1 h, so a block drifting
@@ -57,9 +57,10 @@ def bias_temperature(runs: Sequence[CharacterizedRun]) -> list[Parameter]:
     names = tuple(dict.fromkeys(run.name for run in runs))
     temperature = np.array([p.block_c for p in plateaus])
     if len(plateaus) < 2 or np.ptp(temperature) < MIN_SPAN_C:
-        raise Refused(f"{', '.join(names)}: no bias temperature sensitivity: it needs settled plateaus at least "
-                      f"{MIN_SPAN_C:g} degC apart, the data has {len(plateaus)} "
-                      f"({', '.join(f'{p.segment} {p.block_c:.1f} degC' for p in plateaus) or 'none'})")
+        raise CharacterizationError(
+            f"{', '.join(names)}: no bias temperature sensitivity: it needs settled plateaus at least "
+            f"{MIN_SPAN_C:g} degC apart, the data has {len(plateaus)} "
+            f"({', '.join(f'{p.segment} {p.block_c:.1f} degC' for p in plateaus) or 'none'})")
     bias = np.array([p.bias_dph for p in plateaus])
     u = np.array([p.u_noise_dph for p in plateaus])
     design = np.column_stack((np.ones_like(temperature), temperature)) / u[:, None]

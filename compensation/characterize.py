@@ -6,23 +6,30 @@ is a statement about several runs together."""
 from collections.abc import Sequence
 
 from compensation.bias_temperature import bias_temperature
-from compensation.datasheet import Characterization, CharacterizedRun, Parameter
+from compensation.datasheet import Characterization, CharacterizationError, CharacterizedRun, Parameter
 from compensation.repeatability import repeatability
+from compensation.thermal_model import characterize_thermal_model
 from compensation.warmup import warmup
 
 # tag -> characterization; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
+CHARACTERIZATIONS["thermal_model"] = characterize_thermal_model
 CHARACTERIZATIONS["bias_temperature"] = bias_temperature
 CHARACTERIZATIONS["warmup"] = warmup
 CHARACTERIZATIONS["repeatability"] = repeatability
 
 
-def characterize(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> list[Parameter]:
+def characterize_each(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> tuple[list[Parameter], list[str]]:
     """Every data-sheet parameter the runs measure: (run, its procedure's tags) pairs in, the
-    parameters in the order of the tags' registration out."""
-    parameters = []
+    parameters in the order of the tags' registration out, and one note per characterization that
+    could not give its parameters (the others still do)."""
+    parameters, notes = [], []
     for tag, analysis in CHARACTERIZATIONS.items():
         tagged = [run for run, tags in runs if tag in tags]
-        if tagged:
+        if not tagged:
+            continue
+        try:
             parameters += analysis(tagged)
-    return parameters
+        except CharacterizationError as e:
+            notes.append(f"{tag}: {e}")
+    return parameters, notes

@@ -17,8 +17,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import stats
 
-from compensation.bias_segments import Refused, SegmentBias, segment_biases, temperature_tag
-from compensation.datasheet import CharacterizedRun, Parameter
+from compensation.bias_segments import SegmentBias, segment_biases, temperature_tag
+from compensation.datasheet import CharacterizationError, CharacterizedRun, Parameter
 
 SETTLED_PREFIX = "settled_"   # the record of a switch-on's settled bias, after its warm-up
 CONFIDENCE = 0.95
@@ -35,9 +35,10 @@ def repeatability(runs: Sequence[CharacterizedRun]) -> list[Parameter]:
                                                                                    for b in biases})}
     groups = {g: members for g, members in groups.items() if len(members) >= 2}
     if not groups:
-        raise Refused(f"{', '.join(run.name for run in runs)}: no turn-on repeatability: it needs at least two "
-                      f"switch-ons with a '{SETTLED_PREFIX}' segment at one temperature, the data has "
-                      f"{len(biases)} ({', '.join(f'{b.segment} {b.housing_c:.0f} degC' for b in biases) or 'none'})")
+        raise CharacterizationError(
+            f"{', '.join(run.name for run in runs)}: no turn-on repeatability: it needs at least two "
+            f"switch-ons with a '{SETTLED_PREFIX}' segment at one temperature, the data has "
+            f"{len(biases)} ({', '.join(f'{b.segment} {b.housing_c:.0f} degC' for b in biases) or 'none'})")
     procedure = ", ".join(dict.fromkeys(run.procedure for run in runs))
     out = []
     for group, members in groups.items():

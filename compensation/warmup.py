@@ -18,14 +18,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from compensation.bias_segments import (
-    Refused,
     bias_residual,
     segment_noise,
     switch_ons,
     temperature_group,
     temperature_tag,
 )
-from compensation.datasheet import CharacterizedRun, Parameter
+from compensation.datasheet import CharacterizationError, CharacterizedRun, Parameter
 from compensation.filters import LowPass
 from compensation.noise import NoiseModel
 from compensation.uncertainty import COVERAGE_FACTOR, MONTE_CARLO_TRIALS
@@ -121,8 +120,9 @@ def warmup(runs: Sequence[CharacterizedRun]) -> list[Parameter]:
     """The warm-up time per chamber temperature the runs' switch-ons were held at."""
     times = [w for run in runs for w in warmup_times(run)]
     if not times:
-        raise Refused(f"{', '.join(run.name for run in runs)}: no warm-up time: no switch-on recorded from "
-                      f"switch-on to a settled bias at one temperature (see the warnings)")
+        raise CharacterizationError(
+            f"{', '.join(run.name for run in runs)}: no warm-up time: no switch-on recorded from "
+            f"switch-on to a settled bias at one temperature (see the warnings)")
     procedure = ", ".join(dict.fromkeys(run.procedure for run in runs))
     out = []
     for group in sorted({w.group_c for w in times}):

@@ -1,15 +1,22 @@
 """`bench demo`: the whole job on the simulated bench, as a user would do it by hand.
 
 Calibrate, then verify on independent runs (DESIGN.md, acceptance): runs the shipped
-procedures/thermal_sweep.yaml for unit RL16-0042 (unattended) and fits the compensation on it
-(`bench fit`); then, each after its own switch-on, procedures/short_sweep.yaml and
-procedures/orientation_4x4.yaml, on which the unit is judged (`bench report`); the fitted sweep is
-shown in the report but never judged. Runs go to the station folder's runs/ (see `bench --help`).
+procedures/thermal_sweep.yaml for unit RL16-0042 (unattended), then, each after its own switch-on,
+procedures/short_sweep.yaml and procedures/orientation_4x4.yaml; fits the compensation on the
+sweep alone and validates it on the short sweep, a profile it was not fitted on (`bench fit SWEEP
+--validate SHORT`: the validated residual with its U); the unit is judged on the two verification
+runs (`bench report`); the fitted sweep is shown in the report but never judged. Runs go to the
+station folder's runs/ (see `bench --help`).
 Prints where everything is.
 
 `bench demo --revision`: PAPER.md's experiment 3 instead: procedures/design_revision.yaml on the
 unit of the bench config (before) and on the revised unit of config/bench_revised.yaml beside it
 (after, its world's drift cut by a known 3x), then `bench compare` of the two.
+
+`bench demo --placement`: PAPER.md's experiment 2 instead: three static runs of
+procedures/sensor_placement.yaml on the bench with the temperature logger (config/bench_logger.yaml
+beside the bench config, else the shipped one), each its own switch-on, then `bench sensors`: which
+logger channels compensate best and how many are needed, with the placement report (PDF).
 """
 
 import argparse
@@ -34,8 +41,13 @@ def add_parser(sub) -> None:
                         "INCOMPLETE: a shortened run is not the procedure as written)")
     p.add_argument("--serve", action="store_true", help="show the status page (bench serve, on loopback at the "
                                                         "bench config's serve.port) while the demo runs")
-    p.add_argument("--revision", action="store_true",
-                   help="experiment 3: a unit before and after a design revision, and their comparison report")
+    experiment = p.add_mutually_exclusive_group()
+    experiment.add_argument("--revision", action="store_true",
+                            help="experiment 3: a unit before and after a design revision, and their comparison "
+                                 "report")
+    experiment.add_argument("--placement", action="store_true",
+                            help="experiment 2: three static runs with the temperature logger, then the sensor "
+                                 "ranking and its placement report")
     p.set_defaults(func=run)
 
 
@@ -70,36 +82,65 @@ def run(args) -> int:
 
     if args.revision:
         return revision(args, loaded, record, t0)
+    if args.placement:
+        return placement(args, loaded, record, t0)
     folders = []
     for name in CALIBRATION + VERIFICATION:
-        if len(folders) == len(CALIBRATION):
-            status = fit(folders, invoke)
-            if status != ExitCode.OK:
-                return status
         outcome = record(name)
         if outcome.status != RunStatus.COMPLETED:
             return outcome.exit_code
         folders.append(outcome.run_dir)
+    status = fit(folders, invoke)
+    if status != ExitCode.OK:
+        return status
     calibration, report = calibration_path(folders), folders[-1] / "report.pdf"
     runs = [str(f) for f in folders]
     print(f"== bench report {' '.join(runs)} --calibration {calibration}")
     status = invoke("report", [*runs, "--calibration", str(calibration), "--out", str(report)])
     listed = "\n              ".join(runs)
     print(f"\ndemo done in {time.monotonic() - t0:.0f} s wall\n  recordings  {listed}\n"
-          f"  calibration {calibration} (fitted on the first; the others verify)\n  report      {report}")
+          f"  calibration {calibration} (fitted on the first, validated on the second; the others verify)\n"
+          f"  report      {report}")
+    return status
+
+
+def beside(loaded, name: str, speed: float | None):
+    """The bench config `name` beside the bench config in use, else the shipped one."""
+    from bench.config import load_bench_config
+    from bench.shipped import config_dir
+
+    path = loaded.path.parent / name
+    return load_bench_config(path if path.exists() else config_dir() / name, speed=speed)
+
+
+def placement(args, loaded, record, t0: float) -> int:
+    """Experiment 2: PLACEMENT_RUNS static runs on the logger bench, then `bench sensors`."""
+    from bench.commands import invoke
+    from bench.engine.runner import RunStatus
+
+    logger_bench = beside(loaded, LOGGER_BENCH, args.speed)
+    folders = []
+    for _ in range(PLACEMENT_RUNS):
+        outcome = record(PLACEMENT, logger_bench, logger_bench.config.simulator.gyro_serial)
+        if outcome.status != RunStatus.COMPLETED:
+            return outcome.exit_code
+        folders.append(outcome.run_dir)
+    pdf, ranking = folders[-1] / "sensors.pdf", folders[-1] / "sensors.json"
+    runs = [str(f) for f in folders]
+    print(f"== bench sensors {' '.join(runs)} --pdf {pdf} --json {ranking}")
+    status = invoke("sensors", [*runs, "--pdf", str(pdf), "--json", str(ranking)])
+    listed = "\n              ".join(runs)
+    print(f"\ndemo done in {time.monotonic() - t0:.0f} s wall\n  recordings  {listed}\n"
+          f"  placement   {pdf} (ranking also in {ranking})")
     return status
 
 
 def revision(args, loaded, record, t0: float) -> int:
     """Experiment 3: the design_revision procedure on the unit before and after, then `bench compare`."""
     from bench.commands import invoke
-    from bench.config import load_bench_config
     from bench.engine.runner import RunStatus
-    from bench.shipped import config_dir
 
-    revised_path = loaded.path.parent / REVISED_BENCH
-    revised = load_bench_config(revised_path if revised_path.exists() else config_dir() / REVISED_BENCH,
-                                speed=args.speed)
+    revised = beside(loaded, REVISED_BENCH, args.speed)
     folders = []
     for on in (loaded, revised):
         outcome = record(REVISION, on, on.config.simulator.gyro_serial)
@@ -117,6 +158,9 @@ def revision(args, loaded, record, t0: float) -> int:
 
 REVISION = "design_revision"
 REVISED_BENCH = "bench_revised.yaml"   # beside the bench config, else the shipped one
+PLACEMENT = "sensor_placement"
+LOGGER_BENCH = "bench_logger.yaml"     # beside the bench config, else the shipped one
+PLACEMENT_RUNS = 3                     # leave-one-run-out validates each choice on two others' fit
 CALIBRATION = ("thermal_sweep",)                  # fitted
 VERIFICATION = ("short_sweep", "orientation_4x4")  # judged, each from its own switch-on
 
@@ -126,9 +170,12 @@ def calibration_path(folders: list[Path]) -> Path:
 
 
 def fit(folders, invoke) -> int:
-    runs = [str(f) for f in folders]
-    print(f"== bench fit {' '.join(runs)}")
-    status = invoke("fit", [*runs, "--model", "all", "--out", str(calibration_path(folders))])
+    """Fit on the calibration runs, validate on the first verification run (a profile not fitted)."""
+    runs = [str(f) for f in folders[:len(CALIBRATION)]]
+    held_out = str(folders[len(CALIBRATION)])
+    print(f"== bench fit {' '.join(runs)} --validate {held_out}")
+    status = invoke("fit", [*runs, "--model", "all", "--validate", held_out,
+                            "--out", str(calibration_path(folders))])
     if status != 0:
         print(f"fit failed (exit {status})", file=sys.stderr)
     return status
