@@ -30,7 +30,6 @@ class SegmentBias:
     """One segment's mean bias and the unit's temperatures over it."""
     run: str
     segment: str
-    switch_on: int            # index of the run's power-on period the segment lies in
     bias_dph: float           # mean of rate - Omega_0, deg/h
     u_noise_dph: float        # its standard uncertainty from the unit's noise, deg/h
     block_c: float            # monoblock temperature: mean of T1 and T2, degC
@@ -79,16 +78,16 @@ def segment_noise(rr: RunResidual, pieces: list[np.ndarray]) -> NoiseModel:
                                 [piece[rows] for piece in pieces])
 
 
-def segment_biases(run: CharacterizedRun, prefixes: tuple[str, ...], rr: RunResidual | None = None,
-                   seed: int = 0) -> list[SegmentBias]:
-    """The mean bias of every segment whose label starts with one of `prefixes`, in run order."""
-    rr = rr or bias_residual(run)
-    labels = {int(k): str(v) for k, v in run.frame.attrs.get("segment_labels", {}).items()}
-    valid = rr.valid
-    block = 0.5 * (run.frame["t1_c"].to_numpy(np.float64) + run.frame["t2_c"].to_numpy(np.float64))[valid]
-    housing = run.frame["housing_c"].to_numpy(np.float64)[valid]
-    periods = switch_ons(rr)
-    chosen = {label: rr.rows_of(number) for number, label in sorted(labels.items()) if label.startswith(prefixes)}
+def segment_biases(run: CharacterizedRun, prefixes: tuple[str, ...], seed: int = 0) -> list[SegmentBias]:
+    """The mean bias of every segment whose label starts with one of `prefixes`, in run order (a
+    segment split by a resume counts all its pieces)."""
+    rr = bias_residual(run)
+    block = 0.5 * (run.frame["t1_c"].to_numpy(np.float64) + run.frame["t2_c"].to_numpy(np.float64))[rr.valid]
+    housing = run.frame["housing_c"].to_numpy(np.float64)[rr.valid]
+    chosen: dict[str, np.ndarray] = {}
+    for number, label in sorted((int(k), str(v)) for k, v in run.frame.attrs.get("segment_labels", {}).items()):
+        if label.startswith(prefixes):
+            chosen[label] = chosen.get(label, np.zeros(len(rr.residual), bool)) | rr.rows_of(number)
     chosen = {label: rows for label, rows in chosen.items() if rows.sum() > 2}
     if not chosen:
         return []
@@ -98,6 +97,6 @@ def segment_biases(run: CharacterizedRun, prefixes: tuple[str, ...], rr: RunResi
         (_, u_noise), = monte_carlo_noise_batch([np.mean], noise, int(rows.sum()), rr.dt_s, seed=seed)
         hours = (rr.time_s[rows] - rr.time_s[rows].mean()) / 3600.0
         drift = float(np.polyfit(hours, block[rows], 1)[0]) if np.ptp(hours) > 0 else math.nan
-        out.append(SegmentBias(run.name, label, int(periods[rows][0]), float(rr.residual[rows].mean()),
+        out.append(SegmentBias(run.name, label, float(rr.residual[rows].mean()),
                                u_noise, float(block[rows].mean()), float(housing[rows].mean()), drift))
     return out
