@@ -5,13 +5,19 @@ is a statement about several runs together."""
 
 from collections.abc import Sequence
 
+from compensation.bias_temperature import bias_temperature
 from compensation.datasheet import Characterization, CharacterizationError, CharacterizedRun, Parameter
 from compensation.noise_datasheet import characterize_noise
+from compensation.repeatability import repeatability
 from compensation.thermal_model import characterize_thermal_model
+from compensation.warmup import warmup
 
 # tag -> characterization, in the data sheet's order; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
 CHARACTERIZATIONS["noise"] = characterize_noise
+CHARACTERIZATIONS["bias_temperature"] = bias_temperature
+CHARACTERIZATIONS["warmup"] = warmup
+CHARACTERIZATIONS["repeatability"] = repeatability
 CHARACTERIZATIONS["thermal_model"] = characterize_thermal_model
 
 
