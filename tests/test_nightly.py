@@ -287,3 +287,28 @@ def test_the_morning_summary_of_a_night_that_never_started_says_why():
     text = morning_summary({"verdict": "ERROR", "exit_code": 2, "message": "bench.yaml:3: speed: bad"})
     assert text == "gyrobench nightly: ERROR (exit code 2)\n  bench.yaml:3: speed: bad\n"
 
+
+
+NOISE_RUN = """\
+procedure: {name: noise_dwell, version: "0.1", unit_type: RL-16, characterization: [noise]}
+steps:
+  - move: {orientation: N}
+  - power_gyro: {power: on}
+  - record: {duration_min: 30, segment: dwell_N}
+"""
+
+
+def test_a_nights_characterization_runs_give_its_report_and_history_a_data_sheet(tmp_path):
+    """The characterization list runs after verification; the report's data sheet and the night's
+    history hold what those runs measure, and the verdict is still the verification runs'."""
+    config = make_bench(tmp_path, unit=None)
+    (tmp_path / "noise_dwell.yaml").write_text(NOISE_RUN)
+    config.write_text(config.read_text() + "characterization: [noise_dwell.yaml]\n")
+    outcome = run_nightly(load_nightly_config(config))
+    assert outcome.verdict == "PASS", outcome.message
+    [night] = nights(tmp_path)
+    assert [r.procedure for r in night.runs][-1] == "noise_dwell"
+    keys = {d.key for d in night.datasheet}
+    assert "bias_stability_100s_deg_per_h" in keys and len(keys) >= 5, keys
+    summary = json.loads((outcome.night_dir / "report.summary.json").read_text())
+    assert {d["key"] for d in summary["datasheet"]} == keys
