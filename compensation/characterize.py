@@ -5,10 +5,12 @@ is a statement about several runs together."""
 
 from collections.abc import Sequence
 
+from compensation import scale_factor
 from compensation.datasheet import Characterization, CharacterizedRun, Parameter
 
 # tag -> characterization; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
+CHARACTERIZATIONS[scale_factor.TAG] = scale_factor.characterize_scale_factor
 
 
 def characterize(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> list[Parameter]:

@@ -2,7 +2,8 @@
 
 Canonical columns: time_s (s since the gyro was switched on), rate_dph (raw rate, Earth rate
 included, deg/h), t1_c, t2_c, housing_c (degC); optional omega0_dph (reference rate, deg/h),
-segment (integer label, -1 outside segments) and valid (False on holds and table moves).
+segment (integer label, -1 outside segments), valid (False on holds and table moves) and held (True
+on holds and pauses); with the table's read-backs, outer_deg, inner_deg and outer_rate_dps (held).
 `frame.attrs` carries name, sources (path and SHA-256 of every file), segment_labels and, from a
 recording, metadata (its metadata records), chamber (the chamber air temperature profile) and
 lost_spans (file, bytes, bench time ns and reason of every span of messages lost to damage or a
@@ -529,6 +530,7 @@ def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, floa
     moving = _table_moving(bench_t, tl.table, tl.bin_s) | _in_intervals(bench_t, moves)
     held = _in_intervals(bench_t, _intervals(tl.events, ("hold", "pause"), ("resume",)))
     frame["segment"] = _segments(bench_t, tl.events, labels)
+    frame["held"] = held   # a hold or pause: not valid whether the table stands or turns
     frame["valid"] = (~moving & ~held & ~left_out
                       & np.isfinite(frame[list(REQUIRED_COLUMNS)]).all(axis=1).to_numpy())
     return frame
@@ -614,6 +616,7 @@ def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, table: list, site: tup
     tb = np.array(sorted(table))
     i = np.clip(np.searchsorted(tb[:, 0], bench_t, side="right") - 1, 0, len(tb) - 1)
     frame["outer_deg"], frame["inner_deg"] = tb[i, 1], tb[i, 2]   # read-back, for Omega_0's budget
+    frame["outer_rate_dps"] = tb[i, 3]   # read-back, held: a rate plateau's input (scale factor)
     frame["omega0_dph"] = earth.earth_rate_projection(tb[i, 1], tb[i, 2], *site)
 
 

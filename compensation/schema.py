@@ -94,6 +94,7 @@ EVENT_KINDS = (
     "run_start", "run_end", "step_start", "step_end", "segment_start", "segment_end",
     "move_start", "orientation",   # a table move: from its command to in-position at the orientation
     "hold", "resume", "pause", "fault", "operator", "abort",
+    "rate_steady",   # a rate step's table turns at its demand: the plateau's data starts (scale factor)
 )
 
 # Metadata record names.

@@ -22,7 +22,9 @@ chamber:
   min_setpoint_c: -55
   max_setpoint_c: 85
   max_ramp_c_per_min: 3
-table: {}
+table:
+  max_rate_dps: 300        # deg/s, the scale factor plateaus (procedures/scale_factor.yaml); moves
+                           # without a rate go at the controller's move rate (20 deg/s on the twin)
 gyro: {}
 holds:
   chamber_band_c: 2.0

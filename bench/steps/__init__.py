@@ -9,11 +9,12 @@ from bench.steps.dwell import Record, Wait
 from bench.steps.move import Move
 from bench.steps.power_gyro import PowerGyro
 from bench.steps.prompt import Prompt
+from bench.steps.rate import Rate
 from bench.steps.set_temperature import SetTemperature
 from bench.steps.soak import Soak
 
 KINDS: dict[str, StepKind] = {kind.name: kind() for kind in (
-    PowerGyro, SetTemperature, Soak, Move, Record, Wait, Prompt,
+    PowerGyro, SetTemperature, Soak, Move, Rate, Record, Wait, Prompt,
 )}
 
 __all__ = ["KINDS", "PlanState", "StepKind", "StepParams"]

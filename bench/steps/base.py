@@ -36,6 +36,7 @@ class PlanState:
     air_c: float = 20.0
     ramp_end_s: float = 0.0
     angles: tuple[float, float] = (0.0, 0.0)
+    outer_rate_dps: float = 0.0   # deg/s, a rate step's spin (a move leaves it for the estimate)
     duration_scale: float = 1.0
 
 

@@ -75,6 +75,7 @@ class Move(StepKind):
         _, outer, inner = target(p, config)
         travel = max(abs(outer - plan.angles[0]) % 360, abs(inner - plan.angles[1]))
         plan.angles = (outer, inner)
+        plan.outer_rate_dps = 0.0
         return min(travel, 360 - travel) / (p["rate_dps"] or config.table.max_rate_dps) + SETTLE_S
 
     def run(self, ctx, p: dict) -> None:

@@ -18,6 +18,14 @@ the warm-up amplitude from the unit's own seeded generator, held until the next 
 runs after separate switch-ons differ as a real unit's do. With `keep_readings` the unit also keeps
 the noise-free side of every sample (true input rate and the bias law without ARW, bias
 instability or pulse quantization): the truth a verification can be scored against.
+
+Scale factor (IEEE Std 647): the unit counts the input angle with a relative error of
+`sf_error_ppm` at the reference block temperature, plus `sf_tc_ppm_per_c` per degC of the block
+mean, plus half of `sf_asymmetry_ppm` for positive inputs and minus half for negative ones, plus a
+cubic nonlinearity: the relative error grows as (rate / sf_full_scale_dps)^2, `sf_nonlinearity_ppm`
+at full scale (an output term odd in the rate, so it cannot pass for asymmetry). The pulse
+counter saturates at the rate frame's i32 (drivers/gyro_frames.PULSES_MAX): pulses beyond it in
+one sample are lost, never wrapped.
 """
 
 from dataclasses import dataclass
@@ -25,6 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.signal
+
+from drivers.gyro_frames import PULSES_MAX
 
 STATUS_POWERED = 0x01
 STATUS_LOCKED = 0x02     # laser locked: samples are valid
@@ -97,6 +107,12 @@ class GyroParams:
     instability_sigma_dph: tuple[float, ...] = (0.003, 0.003, 0.003)  # Gauss-Markov terms, deg/h
     instability_tau_s: tuple[float, ...] = (100.0, 1000.0, 10000.0)   # their correlation times, s
     pulse_weight_arcsec: float = 1.0       # angle per output pulse, arcsec
+    # scale factor error (IEEE Std 647), relative to the nominal pulse weight, ppm
+    sf_error_ppm: float = 15.0             # at reference_c of the block mean
+    sf_tc_ppm_per_c: float = 0.05          # per degC of the block mean off reference_c
+    sf_asymmetry_ppm: float = 2.0          # positive minus negative inputs' scale factor
+    sf_nonlinearity_ppm: float = 3.0       # cubic term: relative error at sf_full_scale_dps
+    sf_full_scale_dps: float = 300.0       # deg/s, where the cubic term reaches sf_nonlinearity_ppm
     lock_time_s: float = 2.0               # ignition to laser lock, s
     warmup_flag_s: float = 600.0           # status shows "warming up" this long, s
 
@@ -247,7 +263,8 @@ class GyroPhysics:
     def take_truth(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Drain the noise-free side of the same samples (needs keep_readings=True):
         (uptime_s, true input rate over the interval deg/h, bias as it enters the sample deg/h, with
-        no ARW, instability or quantization). Their sum is the unit's noise-free output."""
+        no ARW, instability or quantization). Their sum is the unit's noise-free output but for
+        the scale factor error (ppm of the input)."""
         if not self._keep_readings:
             raise RuntimeError("made without keep_readings=True: no truth history")
         self._work_off()
@@ -384,7 +401,8 @@ class GyroPhysics:
         self._intervals += n
         law_dph = self._bias_dph(xs, mean_inputs, uptime, anode)
         bias = law_dph + self._instability_dph(n)
-        angle = true_angle_arcsec + bias * self._period_s + self._rng_arw.standard_normal(n) * (
+        sensed = true_angle_arcsec * self._scale_factor(true_angle_arcsec / self._period_s, xs[:, _TB])
+        angle = sensed + bias * self._period_s + self._rng_arw.standard_normal(n) * (
             p.arw_deg_per_rt_h * 60.0 * np.sqrt(self._period_s))  # deg/sqrt(h) -> arcsec/sqrt(s)
         locked = uptime > p.lock_time_s + _GRID_EPS_S
         self._emit(uptime[locked], angle[locked], readings[locked])
@@ -407,6 +425,14 @@ class GyroPhysics:
                                       + p.warmup_slow_dph * np.exp(-uptime_s / p.warmup_slow_tau_s))
         drifting = flow + p.block_dph_per_c * block + p.block_dph_per_c2 * block**2 + warmup
         return p.bias_offset_dph + draw.bias_offset_dph + p.design_drift_scale * drifting
+
+    def _scale_factor(self, rate_dph: np.ndarray, block_c: np.ndarray) -> np.ndarray:
+        """Counted over true angle per sample: 1 + the scale factor error (see the module docstring)."""
+        p = self.params
+        error_ppm = (p.sf_error_ppm + p.sf_tc_ppm_per_c * (block_c - p.reference_c)
+                     + 0.5 * p.sf_asymmetry_ppm * np.sign(rate_dph)
+                     + p.sf_nonlinearity_ppm * (rate_dph / (3600.0 * p.sf_full_scale_dps)) ** 2)
+        return 1.0 + 1e-6 * error_ppm
 
     def _anode_excess(self, n: int, power: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The anode region's excess temperature at the next n sample boundaries, degC: a lag behind
@@ -433,12 +459,13 @@ class GyroPhysics:
         return total
 
     def _emit(self, uptime_s: np.ndarray, angle_arcsec: np.ndarray, readings: np.ndarray) -> None:
-        """Quantize to whole pulses; the fraction carries into the next sample."""
+        """Quantize to whole pulses; the fraction carries into the next sample. A count beyond the
+        frame's i32 saturates: the excess whole pulses are lost."""
         total = self._residual_pulses + np.cumsum(angle_arcsec) / self.pulse_weight_arcsec
         paid = np.floor(total)
         if paid.size:
             self._residual_pulses = float(total[-1] - paid[-1])
-        pulses = np.diff(paid, prepend=0.0).astype(np.int64)
+        pulses = np.clip(np.diff(paid, prepend=0.0), -PULSES_MAX, PULSES_MAX).astype(np.int64)
         self._out.append((uptime_s, pulses, readings if self._keep_readings else readings[:0]))
 
     def _drain(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -27,7 +27,8 @@ class NotAllowed(RuntimeError):
 
 @dataclass(frozen=True)
 class AxisParams:
-    max_rate_dps: float = 20.0     # deg/s
+    max_rate_dps: float = 20.0     # deg/s, rate mode and position moves given a rate limit
+    move_rate_dps: float | None = None  # deg/s, position moves given none (None: max_rate_dps)
     max_accel_dps2: float = 10.0   # deg/s^2
     continuous: bool = False       # slip rings: no travel limits, angle wraps to [0, 360)
     min_deg: float = -180.0        # deg, travel limit (ignored when continuous)
@@ -99,8 +100,14 @@ class AxisMotion:
         self.mode = "off"
         self.position_demand_deg = 0.0
         self.rate_demand_dps = 0.0
-        self.move_rate_dps = params.max_rate_dps   # rate limit of the present position move, deg/s
+        self.move_rate_dps = self.default_move_rate_dps   # rate limit of the present position move, deg/s
         self.accel_dps2 = params.max_accel_dps2    # acceleration limit in use, deg/s^2
+
+    @property
+    def default_move_rate_dps(self) -> float:
+        """deg/s: a rate table spins far faster than it should swing a unit between positions."""
+        p = self.params
+        return p.max_rate_dps if p.move_rate_dps is None else min(p.move_rate_dps, p.max_rate_dps)
 
     @property
     def in_motion(self) -> bool:
@@ -120,14 +127,14 @@ class AxisMotion:
             raise OutOfRange(f"unknown mode {mode!r}")
         if mode == "position" and self.mode != "position":
             self.position_demand_deg = self._place(self.position_deg + self._stopping_offset())
-            self.move_rate_dps = self.params.max_rate_dps
+            self.move_rate_dps = self.default_move_rate_dps
         if mode == "rate" and self.mode != "rate":
             self.rate_demand_dps = 0.0
         self.mode = mode
 
     def command_position(self, deg: float, rate_dps: float | None = None) -> None:
-        """Move to `deg` (position mode), at most at `rate_dps` (default: the axis's max rate)."""
-        rate = self.params.max_rate_dps if rate_dps is None else rate_dps
+        """Move to `deg` (position mode), at most at `rate_dps` (default: the axis's move rate)."""
+        rate = self.default_move_rate_dps if rate_dps is None else rate_dps
         if not 0.0 < rate <= self.params.max_rate_dps:
             raise OutOfRange(f"move rate {rate} deg/s outside (0, {self.params.max_rate_dps}]")
         if not self.params.continuous and not self.params.min_deg <= deg <= self.params.max_deg:

@@ -114,7 +114,8 @@ class World:
         if self.chamber is not None:
             self.chamber.alarm_code = self.faults.chamber_alarm_code
             self.chamber.advance(dt)
-        outer_before = self.table.positions()[0] if self.table is not None else 0.0
+        outer_before, rate_before = ((self.table.positions()[0], self.table.rates()[0]) if self.table is not None
+                                     else (0.0, 0.0))
         if self.table is not None:
             self.table.interlock_fault = self.faults.table_interlock_open
             self.table.advance(dt)
@@ -122,9 +123,12 @@ class World:
             air_c = self.chamber.air_c if self.chamber is not None else 20.0
             table_state = (0.0, 0.0, 0.0, 0.0)
             if self.table is not None:
-                # the mean outer rate over the step: the gyro integrates the angle actually turned
-                (outer, inner), (_, inner_rate) = self.table.positions(), self.table.rates()
-                turned_deg = (outer - outer_before + 180.0) % 360.0 - 180.0
+                # the mean outer rate over the step: the gyro integrates the angle actually turned,
+                # counted from what the mean of the rates says, so a spin of more than half a turn
+                # per step (300 deg/s) keeps its whole turns
+                (outer, inner), (outer_rate, inner_rate) = self.table.positions(), self.table.rates()
+                expected_deg = 0.5 * (rate_before + outer_rate) * dt
+                turned_deg = expected_deg + (outer - outer_before - expected_deg + 180.0) % 360.0 - 180.0
                 table_state = (outer, inner, turned_deg / dt, inner_rate)
             omega_in, up_body = self._gyro_geometry(table_state)
             self.gyro.advance(dt, air_c=air_c, omega_in_dph=omega_in, up_body=up_body)

@@ -21,7 +21,9 @@ from drivers.sim.table_motion import AxisParams
 @dataclass(frozen=True)
 class WorldParams:
     chamber: ChamberParams = ChamberParams()
-    table_outer: AxisParams = AxisParams(continuous=True)
+    # a rate table's outer axis: spins to 500 deg/s (scale factor plateaus), swings between
+    # positions at 20 deg/s unless a move asks otherwise
+    table_outer: AxisParams = AxisParams(continuous=True, max_rate_dps=500.0, move_rate_dps=20.0)
     table_inner: AxisParams = AxisParams()
     gyro: GyroParams = GyroParams()
     table_alignment: TableAlignment = TableAlignment()
