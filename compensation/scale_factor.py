@@ -43,7 +43,14 @@ TAG = "scale_factor"
 PULSE_COUNT_MAX = (1 << 31) - 1      # the rate frame's i32 (drivers/gyro_frames.py, ADR 0011a)
 READBACK_RESOLUTION_DPS = 1e-4       # deg/s, the table read-back's last digit (acutrol dialect)
 STEADY_TOLERANCE_DPS = 0.01          # deg/s: a read-back this close to the plateau's last is steady
-SPIN_UP_ROWS = 2                     # first steady rows left out (the spin-up's end may share them)
+# A row is on the plateau when its output is within 1000 ppm + 10 deg/h of the plateau's median
+# (scale factor effects are tens of ppm; a bin of the spin-up at 10 deg/s^2 is off by thousands of
+# deg/h; 10 deg/h covers the 1 deg/h quantization of one bin): read-backs and gyro bins are stamped
+# on different links, tens of bench seconds apart on a clock run at 1000x, so the read-back alone
+# cannot place the plateau's edges.
+STEADY_RELATIVE = 1e-3
+STEADY_ABSOLUTE_DPH = 10.0
+EDGE_ROWS = 2                        # rows left out at each end of the steady run (partial bins)
 REFERENCE_C = 20.0                   # degC, where the scale factor is stated
 _SEGMENT = re.compile(r"^sf_(?P<rate>rest[a-z]*|[+-]?\d+(?:\.\d+)?)_(?P<group>[^_]+)$")
 
@@ -64,40 +71,7 @@ class Plateau:
     u_y_dph: float
     block_c: float       # mean of T1 and T2, degC
     u_block_c: float
-
-
-@dataclass(frozen=True)
-class LineFit:
-    """y = b + K x + A |x| over one group's plateaus, with covariance and residuals."""
-    coef: np.ndarray          # (b, K, A)
-    cov: np.ndarray
-    residual_dph: np.ndarray
-    u_residual_dph: np.ndarray
-
-    @property
-    def gain(self) -> float:
-        return float(self.coef[1])
-
-
-def fit_line(x: np.ndarray, y: np.ndarray, u_x: np.ndarray, u_y: np.ndarray) -> LineFit:
-    """Weighted least squares of y = b + K x + A |x|; the input uncertainty enters through K (~1)."""
-    design = np.column_stack((np.ones_like(x), x, np.abs(x)))
-    variance = u_y**2 + u_x**2
-    weights = 1.0 / variance
-    normal = design.T @ (design * weights[:, None])
-    cov = np.linalg.inv(normal)
-    coef = cov @ (design.T @ (weights * y))
-    residual = y - design @ coef
-    hat_var = np.einsum("ij,jk,ik->i", design, cov, design)   # variance of the fitted value
-    return LineFit(coef, cov, residual, np.sqrt(np.maximum(variance - hat_var, 0.0)))
-
-
-def nonlinearity_ppm(fit: LineFit, x: np.ndarray) -> tuple[float, float]:
-    """Largest |deviation| from the fit relative to the full-scale output, ppm of full scale, and
-    the standard uncertainty of that deviation (same unit)."""
-    full_scale = fit.gain * np.abs(x).max()
-    worst = int(np.argmax(np.abs(fit.residual_dph)))
-    return 1e6 * abs(fit.residual_dph[worst]) / full_scale, 1e6 * fit.u_residual_dph[worst] / full_scale
+    time_s: float        # mean operating time of its rows, s
 
 
 def plateaus(run: CharacterizedRun) -> tuple[list[Plateau], list[str]]:
@@ -124,31 +98,92 @@ def plateaus(run: CharacterizedRun) -> tuple[list[Plateau], list[str]]:
         if rows.empty:
             continue
         table = rows["outer_rate_dps"].to_numpy()
-        unsteady = np.flatnonzero(np.abs(table - table[-1]) > STEADY_TOLERANCE_DPS)
-        start = unsteady[-1] + 1 if unsteady.size else 0
-        keep = rows.iloc[start + SPIN_UP_ROWS:]
+        at_final = np.abs(table - table[-1]) <= STEADY_TOLERANCE_DPS   # the read-backs of the plateau
+        keep = rows.iloc[_steady_run(rows["rate_dph"].to_numpy(), at_final)]
         if len(keep) < 2:
             continue
         rate = keep["rate_dph"].to_numpy()
         if np.abs(rate).max() >= counter_limit_dph * (1.0 - 1e-9):
             saturated.append(f"{label} ({table[-1]:+g} deg/s)")
             continue
-        outer, inner, spin = (keep[c].to_numpy() for c in ("outer_deg", "inner_deg", "outer_rate_dps"))
-        x = earth.table_rate_on_axis(outer, inner, spin, 0.0, tilt) + keep["omega0_dph"].to_numpy()
-        gain_on_axis = np.abs(x - keep["omega0_dph"].to_numpy()).mean() / max(np.abs(spin).mean(), 1e-300)
-        u_x = gain_on_axis * READBACK_RESOLUTION_DPS / np.sqrt(12.0) if named["rate"] != "rest" else 0.0
+        spin = table[at_final]
+        inner = float(keep["inner_deg"].mean())
+        on_axis = float(earth.table_rate_on_axis(0.0, inner, 1.0, 0.0, tilt))   # deg/h per deg/s
+        x = on_axis * spin.mean() + float(keep["omega0_dph"].mean())
+        u_x = abs(on_axis) * np.hypot(READBACK_RESOLUTION_DPS / np.sqrt(12.0), spin.std())
         block = 0.5 * (keep["t1_c"] + keep["t2_c"]).to_numpy()
         u_block = np.hypot(u_sensor / np.sqrt(2.0), np.abs(keep["t1_c"] - keep["t2_c"]).mean() / np.sqrt(12.0))
-        found.append(Plateau(run.name, label, named["group"], float(spin.mean()), float(x.mean()),
+        found.append(Plateau(run.name, label, named["group"], float(spin.mean()), float(x),
                              float(rate.mean()), float(u_x), float(rate.std(ddof=1) / np.sqrt(len(rate))),
-                             float(block.mean()), float(u_block)))
+                             float(block.mean()), float(u_block), float(keep["time_s"].mean())))
     return found, saturated
+
+
+def _steady_run(rate_dph: np.ndarray, at_final_rate: np.ndarray) -> slice:
+    """The longest run of rows whose output stands at the plateau's (the median of the rows whose
+    read-back shows the final rate), less EDGE_ROWS at each end."""
+    if not at_final_rate.any():
+        return slice(0, 0)
+    level = np.median(rate_dph[at_final_rate])
+    steady = np.abs(rate_dph - level) <= STEADY_RELATIVE * abs(level) + STEADY_ABSOLUTE_DPH
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], steady.astype(np.int8), [0]))))
+    starts, ends = edges[::2], edges[1::2]
+    if starts.size == 0:
+        return slice(0, 0)
+    longest = int(np.argmax(ends - starts))
+    return slice(starts[longest] + EDGE_ROWS, ends[longest] - EDGE_ROWS)
+
+
+@dataclass(frozen=True)
+class ScaleFactorFit:
+    """The weighted least-squares fit over every plateau of every group:
+    y = b_g + d_g (t - t_g) + K x + K c (T - 20) x + A |x|, per group g a bias and its drift in time
+    (from the rests at both ends), K the scale factor at 20 degC, c its temperature coefficient,
+    A the asymmetry term. Linear in (b, d, K, Kc, A): coefficients, covariance and residuals."""
+    groups: tuple[str, ...]
+    coef: np.ndarray
+    cov: np.ndarray
+    residual_dph: np.ndarray
+    u_residual_dph: np.ndarray
+
+    @property
+    def gain(self) -> float:
+        return float(self.coef[-3])
+
+
+def fit_plateaus(ps: Sequence[Plateau], groups: Sequence[str]) -> ScaleFactorFit:
+    x = np.array([p.x_dph for p in ps])
+    group = np.array([groups.index(p.group) for p in ps])
+    time_s = np.array([p.time_s for p in ps])
+    design = np.zeros((len(ps), 2 * len(groups) + 3))
+    for g in range(len(groups)):
+        mine = group == g
+        design[mine, 2 * g] = 1.0
+        design[mine, 2 * g + 1] = (time_s[mine] - time_s[mine].mean()) / 3600.0   # deg/h per h
+    design[:, -3] = x
+    design[:, -2] = x * (np.array([p.block_c for p in ps]) - REFERENCE_C)
+    design[:, -1] = np.abs(x)
+    variance = np.array([p.u_y_dph**2 + p.u_x_dph**2 for p in ps])   # input error enters through K ~ 1
+    normal = design.T @ (design / variance[:, None])
+    cov = np.linalg.inv(normal)
+    coef = cov @ (design.T @ (np.array([p.y_dph for p in ps]) / variance))
+    residual = np.array([p.y_dph for p in ps]) - design @ coef
+    fitted_var = np.einsum("ij,jk,ik->i", design, cov, design)
+    return ScaleFactorFit(tuple(groups), coef, cov, residual, np.sqrt(np.maximum(variance - fitted_var, 0.0)))
+
+
+def nonlinearity_ppm(fit: ScaleFactorFit, ps: Sequence[Plateau], group: str) -> tuple[float, float]:
+    """The group's largest |deviation| from the fit relative to its full-scale output K x_max, ppm
+    of full scale, with the standard uncertainty of that deviation (same unit)."""
+    mine = np.array([p.group == group for p in ps])
+    full_scale = fit.gain * max(abs(p.x_dph) for p, m in zip(ps, mine, strict=True) if m)
+    worst = np.flatnonzero(mine)[int(np.argmax(np.abs(fit.residual_dph[mine])))]
+    return 1e6 * abs(fit.residual_dph[worst]) / full_scale, 1e6 * fit.u_residual_dph[worst] / full_scale
 
 
 def characterize_scale_factor(runs: Sequence[CharacterizedRun]) -> list[Parameter]:
     """Scale factor at 20 degC (arcsec/pulse and its error from the nominal weight), temperature
     coefficient, nonlinearity, asymmetry and the input range verified, each with U (k = 2)."""
-    names = ", ".join(r.name for r in runs)
     found, saturated = [], []
     for run in runs:
         got, sat = plateaus(run)
@@ -156,73 +191,64 @@ def characterize_scale_factor(runs: Sequence[CharacterizedRun]) -> list[Paramete
         saturated += [f"run {run.name}: {s}" for s in sat]
     if saturated:
         warnings.warn(f"pulse counter saturated, plateaus left out: {'; '.join(saturated)}", stacklevel=2)
-    groups = sorted({p.group for p in found}, key=lambda g: np.mean([p.block_c for p in found if p.group == g]))
-    fits, temps, u_temps, nonlin, asym, top_dps = [], [], [], [], [], []
-    for group in groups:
-        ps = [p for p in found if p.group == group]
-        spinning = [p for p in ps if p.table_dps != 0.0]
-        rates = {round(abs(p.table_dps), 6) for p in spinning}
-        signs = {np.sign(p.x_dph) for p in spinning}
-        if len(rates) < 3 or len(signs) < 2:
-            raise ScaleFactorRefused(f"runs {names}: group {group} has plateaus at {sorted(rates)} deg/s "
-                                     f"of {len(signs)} sign(s); a line with asymmetry and nonlinearity needs "
-                                     "at least 3 rates in both directions (segments sf_<rate>_<group>)")
-        x, y, u_x, u_y = (np.array([getattr(p, f) for p in ps]) for f in ("x_dph", "y_dph", "u_x_dph", "u_y_dph"))
-        fit = fit_line(x, y, u_x, u_y)
-        fits.append(fit)
-        temps.append(np.mean([p.block_c for p in ps]))
-        u_temps.append(np.mean([p.u_block_c for p in ps]))
-        nonlin.append(nonlinearity_ppm(fit, x))
-        k, a = fit.coef[1], fit.coef[2]
-        jac = np.array([0.0, -2.0 * a / k**2, 2.0 / k])
-        asym.append((2e6 * a / k, 1e6 * float(np.sqrt(jac @ fit.cov @ jac))))
-        both = {r for r in rates if {np.sign(p.x_dph) for p in spinning if round(abs(p.table_dps), 6) == r} == signs}
-        top_dps.append(max(both))
-    if len(fits) < 2:
-        raise ScaleFactorRefused(f"runs {names}: plateaus at {len(fits)} temperature group(s) "
-                                 f"({', '.join(groups) or 'none named sf_<rate>_<group>'}); the temperature "
-                                 "coefficient needs at least 2")
-    k = np.array([f.gain for f in fits])
-    u_k = np.array([np.sqrt(f.cov[1, 1]) for f in fits])
-    t = np.array(temps) - REFERENCE_C
-    design = np.column_stack((np.ones_like(t), t))
-    cov = np.linalg.inv(design.T @ (design / u_k[:, None] ** 2))
-    k20, slope = cov @ (design.T @ (k / u_k**2))
-    u_k20 = np.sqrt(cov[0, 0] + (slope * np.mean(u_temps)) ** 2)
-    tc_jac = np.array([-slope / k20**2, 1.0 / k20])
-    u_tc = np.sqrt(tc_jac @ cov @ tc_jac)
     weight = float(runs[0].frame.attrs.get("metadata", {}).get(META_GYRO, {}).get("pulse_weight_arcsec", "nan"))
+    return datasheet(found, weight, [r.name for r in runs], sorted({r.procedure for r in runs}), len(saturated))
+
+
+def verified_rates(ps: Sequence[Plateau], group: str) -> list[float]:
+    """Table rates (deg/s) with a plateau in both directions in the group."""
+    spins = {(round(abs(p.table_dps), 6), np.sign(p.table_dps)) for p in ps if p.group == group and p.table_dps}
+    return sorted(r for r, sign in spins if sign > 0 and (r, -1.0) in spins)
+
+
+def datasheet(ps: Sequence[Plateau], weight_arcsec: float, run_names: Sequence[str], procedures: Sequence[str],
+              saturated: int = 0) -> list[Parameter]:
+    """The parameters from the plateaus; ScaleFactorRefused when they cannot give them."""
+    names = ", ".join(run_names)
+    groups = sorted({p.group for p in ps}, key=lambda g: np.mean([p.block_c for p in ps if p.group == g]))
+    for group in groups:
+        if len(verified_rates(ps, group)) < 3:
+            raise ScaleFactorRefused(f"runs {names}: group {group} has plateaus in both directions at "
+                                     f"{verified_rates(ps, group)} deg/s; a line with asymmetry and nonlinearity "
+                                     "needs at least 3 rates in both directions (segments sf_<rate>_<group>)")
+    if len(groups) < 2:
+        raise ScaleFactorRefused(f"runs {names}: plateaus at {len(groups)} temperature group(s) "
+                                 f"({', '.join(groups) or 'no segment named sf_<rate>_<group>'}); the temperature "
+                                 "coefficient needs at least 2")
+    fit = fit_plateaus(ps, groups)
+    k, kc, a = fit.coef[-3:]
+    cov = fit.cov[-3:, -3:]
+    u_temperature = float(np.mean([p.u_block_c for p in ps]))
+    u_k = np.sqrt(cov[0, 0] + (kc * u_temperature) ** 2)   # a common temperature offset moves K(20)
+    tc_jac, asym_jac = np.array([-kc / k**2, 1.0 / k, 0.0]), np.array([-2.0 * a / k**2, 0.0, 2.0 / k])
+    nonlin = [nonlinearity_ppm(fit, ps, g) for g in groups]
     worst = int(np.argmax([n for n, _ in nonlin]))
-    asym_v = np.array(asym)
-    asym_w = 1.0 / asym_v[:, 1] ** 2
-    asym_mean, u_asym = float((asym_v[:, 0] * asym_w).sum() / asym_w.sum()), float(1.0 / np.sqrt(asym_w.sum()))
-    span = f"{len(fits)} temperatures ({', '.join(groups)})"
-    proc = ", ".join(sorted({r.procedure for r in runs}))
-    run_names = tuple(r.name for r in runs)
-    saturation_note = f"; saturated plateaus left out: {len(saturated)}" if saturated else ""
+    span = f"{len(groups)} temperatures ({', '.join(groups)})"
+    proc, runs = ", ".join(procedures), tuple(run_names)
+    note = f"; {saturated} saturated plateau(s) left out" if saturated else ""
 
     def parameter(key, name, value, unit, u, method):
-        return Parameter(key, name, float(value), unit, float(2.0 * u), method, proc, run_names)
+        return Parameter(key, name, float(value), unit, float(2.0 * u), method, proc, runs)
 
     return [
-        parameter("scale_factor_arcsec_per_pulse", "scale factor at 20 degC", weight / k20, "arcsec/pulse",
-                  weight * u_k20 / k20**2,
-                  f"IEEE Std 647 scale factor: weighted LS line of output vs table-rate input per temperature, "
-                  f"its slope at {span} interpolated to 20 degC of the block; nominal weight {weight:g} over it"
-                  + saturation_note),
-        parameter("scale_factor_error_ppm", "scale factor error from the nominal pulse weight", 1e6 * (k20 - 1.0),
-                  "ppm", 1e6 * u_k20, "slope of output vs input at 20 degC minus 1 (output at the nominal weight)"),
-        parameter("scale_factor_tc_ppm_per_degc", "scale factor temperature coefficient", 1e6 * slope / k20,
-                  "ppm/degC", 1e6 * u_tc,
-                  f"LS line of the per-temperature slopes (output/input) vs block temperature (mean T1, T2), {span}"),
+        parameter("scale_factor_arcsec_per_pulse", "scale factor at 20 degC", weight_arcsec / k, "arcsec/pulse",
+                  weight_arcsec * u_k / k**2,
+                  f"IEEE Std 647: weighted LS of output vs table-rate input over {span}, bias per temperature; "
+                  f"nominal weight {weight_arcsec:g} over the slope at 20 degC of the block" + note),
+        parameter("scale_factor_error_ppm", "scale factor error from the nominal pulse weight", 1e6 * (k - 1.0),
+                  "ppm", 1e6 * u_k, "slope of output vs input at 20 degC minus 1 (output at the nominal weight)"),
+        parameter("scale_factor_tc_ppm_per_degc", "scale factor temperature coefficient", 1e6 * kc / k,
+                  "ppm/degC", 1e6 * np.sqrt(tc_jac @ cov @ tc_jac),
+                  f"slope's change per degC of the block (mean T1, T2) relative to the slope, same fit, {span}"),
         parameter("scale_factor_nonlinearity_ppm", "scale factor nonlinearity", nonlin[worst][0], "ppm",
                   nonlin[worst][1],
-                  "IEEE Std 647: largest deviation of a plateau's output from the LS line (with asymmetry term), "
-                  f"relative to full-scale output; worst of {span} (group {groups[worst]})"),
-        parameter("scale_factor_asymmetry_ppm", "scale factor asymmetry", asym_mean, "ppm", u_asym,
-                  "IEEE Std 647: slope for positive minus negative inputs, relative to the slope; "
-                  f"weighted mean of {span}"),
-        Parameter("input_rate_range_dps", "input rate range verified", float(min(top_dps)), "deg/s", float("nan"),
-                  f"largest table rate with unsaturated plateaus in both directions at every one of {span}",
-                  proc, run_names),
+                  "IEEE Std 647: largest deviation of a plateau's output from the LS fit, relative to full-scale "
+                  f"output (ppm of full scale); worst of {span}, at {groups[worst]}"),
+        parameter("scale_factor_asymmetry_ppm", "scale factor asymmetry", 2e6 * a / k, "ppm",
+                  1e6 * np.sqrt(asym_jac @ cov @ asym_jac),
+                  f"IEEE Std 647: slope for positive minus negative inputs, relative to the slope, {span}"),
+        Parameter("input_rate_range_dps", "input rate range verified", float(min(max(verified_rates(ps, g))
+                                                                                 for g in groups)),
+                  "deg/s", float("nan"),
+                  f"largest table rate with unsaturated plateaus in both directions at each of {span}", proc, runs),
     ]

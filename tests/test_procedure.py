@@ -29,6 +29,7 @@ BROKEN = {
     "unknown_orientation.yaml": (5, "step 2 move.orientation", "'NE' is not in the bench config"),
     "yaml_syntax_error.yaml": (6, "YAML syntax error", "while parsing a flow mapping that starts on line 5"),
     "loop_without_values.yaml": (5, "steps.0.loop.over.position", "non-empty list"),
+    "rate_above_limit.yaml": (6, "step 2 rate.dps", "rate 400.0 deg/s beyond the bench limit +-300.0 deg/s"),
 }
 
 
@@ -40,7 +41,8 @@ def test_broken_examples_are_all_listed():
 
 def test_the_procedures_of_the_design_are_shipped_the_nightly_as_calibration_and_verification():
     assert {p.stem for p in SHIPPED} == {"thermal_sweep", "orientation_4x4", "static_warmup",
-                                         "nightly_calibration", "short_sweep", "design_revision", "sensor_placement"}
+                                         "nightly_calibration", "short_sweep", "design_revision", "sensor_placement",
+                                         "scale_factor"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)

@@ -60,10 +60,12 @@ class Rate(StepKind):
 
 def _until_steady(ctx, dps: float, settings) -> None:
     """Poll (and record) the read-back until the outer rate has held within the bench's rate
-    tolerance of `dps` for settle_s; StepFailed after move_timeout_s (bench s)."""
+    tolerance of `dps` for settle_s; StepFailed after move_timeout_s (bench s, holds not counted)."""
     start, steady_since = ctx.now(), None
     while True:
-        ctx.checkpoint()
+        held_s = ctx.checkpoint()
+        if held_s > 0:   # a hold: the timeout starts again and the rate must prove steady anew
+            start, steady_since = start + held_s, None
         ctx.acquisition.poll_table()
         now, reading = ctx.now(), ctx.live.table
         if abs(reading.outer_rate_dps - dps) <= settings.rate_tolerance_dps:
@@ -72,7 +74,8 @@ def _until_steady(ctx, dps: float, settings) -> None:
                 return
         else:
             steady_since = None
-        if now - start > settings.move_timeout_s:
+        # a slow read-back (an accelerated clock) is no failure while it shows the rate steady
+        if steady_since is None and now - start > settings.move_timeout_s:
             raise StepFailed(f"outer axis not steady at {dps:g} deg/s after {settings.move_timeout_s:g} s; "
                              f"reads {reading.outer_rate_dps:.4f} deg/s")
         ctx.clock.sleep(settings.poll_s)

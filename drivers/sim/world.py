@@ -46,17 +46,22 @@ class World:
         self.lock = threading.RLock()
         self._t = clock.now()
         self._geometry_key: tuple[float, ...] | None = None
-        self._geometry: tuple[float, object] = (0.0, None)
+        self._geometry: tuple[float, np.ndarray] = (0.0, np.zeros(3))
 
     def sync(self) -> None:
         """Advance every part to the clock's now (callers hold `lock`)."""
         self._advance_to(self.clock.now())
 
     def _advance_to(self, t_s: float) -> None:
+        held = []   # per sub-step: (dt s, air degC, table state) the gyro sees
         while t_s - self._t > 1e-6:
             dt = min(MAX_SUBSTEP_S, t_s - self._t)
-            self._step(dt)
+            held.append(self._step(dt))
             self._t += dt
+        if self.gyro is not None and held:
+            omega_in, up_body = self._gyro_geometry(np.array([state for _, _, state in held]))
+            for (dt, air_c, _), omega, up in zip(held, omega_in, up_body, strict=True):
+                self.gyro.advance(dt, air_c=air_c, omega_in_dph=float(omega), up_body=up)
 
     def logger_readings(self) -> np.ndarray:
         """The logger's spot readings now, degC (callers hold `lock`; after `sync`). With no gyro the
@@ -110,40 +115,47 @@ class World:
                 if self.gyro is not None:
                     self.gyro.take_samples()
 
-    def _step(self, dt: float) -> None:
+    def _step(self, dt: float) -> tuple[float, float, tuple[float, float, float, float]]:
+        """Chamber and table over dt; returns what the gyro sees over it: (dt, air degC, (outer deg,
+        inner deg, mean outer rate deg/s, inner rate deg/s))."""
         if self.chamber is not None:
             self.chamber.alarm_code = self.faults.chamber_alarm_code
             self.chamber.advance(dt)
-        outer_before, rate_before = ((self.table.positions()[0], self.table.rates()[0]) if self.table is not None
-                                     else (0.0, 0.0))
-        if self.table is not None:
-            self.table.interlock_fault = self.faults.table_interlock_open
-            self.table.advance(dt)
-        if self.gyro is not None:
-            air_c = self.chamber.air_c if self.chamber is not None else 20.0
-            table_state = (0.0, 0.0, 0.0, 0.0)
-            if self.table is not None:
-                # the mean outer rate over the step: the gyro integrates the angle actually turned,
-                # counted from what the mean of the rates says, so a spin of more than half a turn
-                # per step (300 deg/s) keeps its whole turns
-                (outer, inner), (outer_rate, inner_rate) = self.table.positions(), self.table.rates()
-                expected_deg = 0.5 * (rate_before + outer_rate) * dt
-                turned_deg = expected_deg + (outer - outer_before - expected_deg + 180.0) % 360.0 - 180.0
-                table_state = (outer, inner, turned_deg / dt, inner_rate)
-            omega_in, up_body = self._gyro_geometry(table_state)
-            self.gyro.advance(dt, air_c=air_c, omega_in_dph=omega_in, up_body=up_body)
+        air_c = self.chamber.air_c if self.chamber is not None else 20.0
+        if self.table is None:
+            return dt, air_c, (0.0, 0.0, 0.0, 0.0)
+        outer_before, rate_before = self.table.positions()[0], self.table.rates()[0]
+        self.table.interlock_fault = self.faults.table_interlock_open
+        self.table.advance(dt)
+        # the mean outer rate over the step: the gyro integrates the angle actually turned, counted
+        # from what the mean of the rates says, so a spin of over half a turn per step keeps its turns
+        (outer, inner), (outer_rate, inner_rate) = self.table.positions(), self.table.rates()
+        expected_deg = 0.5 * (rate_before + outer_rate) * dt
+        turned_deg = expected_deg + (outer - outer_before - expected_deg + 180.0) % 360.0 - 180.0
+        return dt, air_c, (outer, inner, turned_deg / dt, inner_rate)
 
-    def _gyro_geometry(self, table_state: tuple[float, float, float, float]):
-        """(true input rate deg/h, local vertical in the body) for (outer, inner, their rates);
-        remembered while the table holds still, which is most of every run."""
-        if table_state != self._geometry_key:
-            outer, inner, outer_rate, inner_rate = table_state
+    def _gyro_geometry(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(true input rate deg/h, local vertical in the body) per sub-step for rows of (outer, inner,
+        their rates): computed at once for the rows that differ from the one before (a spinning
+        table), remembered while the table holds still, which is most of every run."""
+        changed = np.ones(len(states), dtype=bool)
+        changed[1:] = np.any(states[1:] != states[:-1], axis=1)
+        changed[0] = self._geometry_key is None or tuple(states[0]) != self._geometry_key
+        if changed.any():
+            outer, inner, outer_rate, inner_rate = states[changed].T
             tilt, alignment = self.fixture_tilt_deg, self.alignment
-            omega_in = (kinematics.earth_rate_on_axis(outer, inner, self.latitude_deg, tilt, alignment)
-                        + kinematics.table_rate_on_axis(outer, inner, outer_rate, inner_rate, tilt))
-            self._geometry_key = table_state
-            self._geometry = float(omega_in), kinematics.up_in_body(outer, inner, tilt, alignment)
-        return self._geometry
+            omega_new = (kinematics.earth_rate_on_axis(outer, inner, self.latitude_deg, tilt, alignment)
+                         + kinematics.table_rate_on_axis(outer, inner, outer_rate, inner_rate, tilt))
+            up_new = kinematics.up_in_body(outer, inner, tilt, alignment)
+        else:
+            omega_new, up_new = np.zeros(0), np.zeros((0, 3))
+        # each sub-step takes the latest computed row at or before it (row -1: the remembered one)
+        latest = np.cumsum(changed) - 1
+        omega = np.concatenate(([self._geometry[0]], omega_new))[latest + 1]
+        up = np.concatenate((np.asarray(self._geometry[1], float).reshape(1, 3), up_new))[latest + 1]
+        self._geometry_key = tuple(states[-1])
+        self._geometry = float(omega[-1]), up[-1]
+        return omega, up
 
 
 @contextmanager
