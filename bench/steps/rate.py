@@ -15,6 +15,8 @@ from bench.engine.context import StepFailed
 from bench.steps.base import MAX_STEP_MIN, StepKind, StepParams
 from drivers.table_dialect import Axis, AxisMode
 
+LATE_READ_BACKS = 3   # unsteady read-backs past the timeout before the step fails
+
 
 class RateParams(StepParams):
     """Turn the outer axis at dps deg/s (signed) and record for duration_min once it is steady."""
@@ -49,19 +51,21 @@ class Rate(StepKind):
         table, settings = ctx.session.table, ctx.config.table
         if not table.interlock_closed():
             table.close_interlock()
+        change_s = abs(p["dps"] - table.read_rate(Axis.OUTER)) / settings.max_accel_dps2
         table.set_mode(Axis.OUTER, AxisMode.RATE)
         table.command_rate(Axis.OUTER, p["dps"])
         ctx.live.orientation = f"spinning {p['dps']:+g} deg/s"
-        _until_steady(ctx, p["dps"], settings)
+        _until_steady(ctx, p["dps"], settings, settings.move_timeout_s + change_s)
         ctx.event("rate_steady", label=p["label"], detail=f"outer_rate_dps={p['dps']:g}")
         ctx.dwell(self.dwell_s(p, ctx.duration_scale))
         ctx.acquisition.poll_table()   # the read-back at the plateau's end closes the steady span
 
 
-def _until_steady(ctx, dps: float, settings) -> None:
+def _until_steady(ctx, dps: float, settings, timeout_s: float) -> None:
     """Poll (and record) the read-back until the outer rate has held within the bench's rate
-    tolerance of `dps` for settle_s; StepFailed after move_timeout_s (bench s, holds not counted)."""
-    start, steady_since = ctx.now(), None
+    tolerance of `dps` for settle_s; StepFailed once LATE_READ_BACKS read-backs after timeout_s
+    (bench s, holds not counted) show it unsteady: at 2000x one read-back can take 80 bench s."""
+    start, steady_since, late = ctx.now(), None, 0
     while True:
         held_s = ctx.checkpoint()
         if held_s > 0:   # a hold: the timeout starts again and the rate must prove steady anew
@@ -74,8 +78,8 @@ def _until_steady(ctx, dps: float, settings) -> None:
                 return
         else:
             steady_since = None
-        # a slow read-back (an accelerated clock) is no failure while it shows the rate steady
-        if steady_since is None and now - start > settings.move_timeout_s:
-            raise StepFailed(f"outer axis not steady at {dps:g} deg/s after {settings.move_timeout_s:g} s; "
+            late += now - start > timeout_s
+        if late >= LATE_READ_BACKS:
+            raise StepFailed(f"outer axis not steady at {dps:g} deg/s after {now - start:.0f} s; "
                              f"reads {reading.outer_rate_dps:.4f} deg/s")
         ctx.clock.sleep(settings.poll_s)
