@@ -70,14 +70,15 @@ gyro:
   instability_sigma_dph: [0.003, 0.003, 0.003]   # three Gauss-Markov terms: Allan floor about
   instability_tau_s: [100.0, 1000.0, 10000.0]    #   0.0033 deg/h = bias instability 0.005 (DESIGN)
   pulse_weight_arcsec: 1.0         # DESIGN.md: about 1 arcsec (1 pulse/s = 1 deg/h)
-  # --- scale factor (IEEE Std 647), ppm of the input; the truth procedures/scale_factor.yaml measures
-  # Counted angle = true angle x (1 + error). Navigation-grade RLG data sheets give scale factor
-  # errors of a few to tens of ppm, stability and asymmetry of a few ppm; the values keep the
-  # Earth-rate output at rest within 2e-4 deg/h of the nominal weight's (15 ppm of 11.6 deg/h).
-  sf_error_ppm: 15.0               # at reference_c of the block mean
-  sf_tc_ppm_per_c: 0.05            # per degC of the block mean (4.5 ppm over -40 ... +50 degC)
-  sf_asymmetry_ppm: 2.0            # scale factor of positive minus negative inputs
-  sf_nonlinearity_ppm: 3.0         # cubic: the error grows as (rate / full scale)^2, 3 ppm at full
+  # --- scale factor (IEEE Std 647), ppm of the input; what procedures/scale_factor.yaml measures --
+  # Counted angle = true angle x (1 + error). Default 0, the nominal pulse weight exactly, so that the
+  # acceptance runs stay what they were to the pulse (15 ppm of the 11.6 deg/h at rest moves the
+  # pulse carry, hence some dwell levels by quantization). A navigation-grade RLG as
+  # tests/test_scale_factor.py models it: error 15, TC 0.05 per degC, asymmetry 2, nonlinearity 3.
+  sf_error_ppm: 0.0                # at reference_c of the block mean
+  sf_tc_ppm_per_c: 0.0             # per degC of the block mean
+  sf_asymmetry_ppm: 0.0            # scale factor of positive minus negative inputs
+  sf_nonlinearity_ppm: 0.0         # cubic: the error grows as (rate / full scale)^2, this at full
   sf_full_scale_dps: 300.0         #   scale; an output term odd in the rate (not an asymmetry)
   lock_time_s: 2.0                 # ignition to laser lock; no samples before
   warmup_flag_s: 600.0             # status bit "warming up" after switch-on

@@ -1,7 +1,7 @@
 """Scale factor on the rate table (issue 13), known answers on the twin: a shortened plateau
 procedure runs on the simulated bench (speed 2000, fixed seed), and the data sheet's scale factor,
 temperature coefficient, nonlinearity and asymmetry are recovered within their U (k = 2) of the
-truth in the code defaults (drivers/sim/gyro_physics.py). A counter that saturates is named as
+truth set in the twin's world config (TRUTH_WORLD). A counter that saturates is named as
 such; data that cannot give a parameter is refused, naming the run."""
 
 import dataclasses
@@ -20,7 +20,11 @@ from drivers.gyro_frames import PULSES_MAX
 from drivers.sim.gyro_physics import GyroParams, GyroPhysics
 from tests.conftest import UNIT, write_bench_config
 
-TRUTH = GyroParams()
+# A navigation-grade unit's scale factor (the code defaults are exact, so the acceptance runs stay)
+TRUTH = dataclasses.replace(GyroParams(), sf_error_ppm=15.0, sf_tc_ppm_per_c=0.05, sf_asymmetry_ppm=2.0,
+                            sf_nonlinearity_ppm=3.0)
+TRUTH_WORLD = ("gyro: {sf_error_ppm: 15.0, sf_tc_ppm_per_c: 0.05, sf_asymmetry_ppm: 2.0, "
+               "sf_nonlinearity_ppm: 3.0}\n")
 RATES_DPS = (1, 10, 100, 300)
 
 
@@ -53,7 +57,7 @@ steps:
 """
 
 
-def run_on_twin(folder, procedure: str, world: str = "", sample_rate_hz: float = 2) -> CharacterizedRun:
+def run_on_twin(folder, procedure: str, world: str = TRUTH_WORLD, sample_rate_hz: float = 2) -> CharacterizedRun:
     config = write_bench_config(folder, speed=2000, sample_rate_hz=sample_rate_hz)
     config.write_text(config.read_text() + "table: {max_rate_dps: 300}\n")
     (folder / "world_sim.yaml").write_text(world)
@@ -151,7 +155,8 @@ def test_saturated_plateaus_are_named_and_left_out_not_read_as_a_scale_factor(tm
     # checks), so 300 deg/s gets through: at 0.5 Hz that is 4.3e9 pulses a sample, 100 deg/s 1.4e9.
     procedure = ('procedure: {name: saturating, version: "0.1", characterization: [scale_factor]}\n'
                  "steps:\n  - move: {orientation: R0}\n  - power_gyro: {power: on}\n" + plateau_steps(20))
-    run = run_on_twin(tmp_path, procedure, world="gyro: {pulse_weight_arcsec: 0.0005}\n", sample_rate_hz=0.5)
+    finer = TRUTH_WORLD.replace("{", "{pulse_weight_arcsec: 0.0005, ")
+    run = run_on_twin(tmp_path, procedure, world=finer, sample_rate_hz=0.5)
     found, saturated = plateaus(run)
     assert saturated == ["sf_+300_+20 (+300 deg/s)", "sf_-300_+20 (-300 deg/s)"]
     assert {p.segment for p in found} == {"sf_rest_+20", "sf_restend_+20"} | {

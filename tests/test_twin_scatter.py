@@ -90,9 +90,7 @@ def test_the_draw_shifts_the_noise_free_bias_by_its_offset_and_scales_the_warm_u
 
 
 def test_without_noise_the_output_pays_out_the_noise_free_truth_to_the_pulse():
-    # and with an exact scale factor: the truth is the input, the counted angle is 15 ppm more
-    params = dataclasses.replace(GyroParams(), **NO_NOISE, sf_error_ppm=0.0, sf_tc_ppm_per_c=0.0,
-                                 sf_asymmetry_ppm=0.0, sf_nonlinearity_ppm=0.0)
+    params = dataclasses.replace(GyroParams(), **NO_NOISE)
     run = offline.simulate_with_truth(offline.orientation_4x4_plan(dwell_s=300.0, warmup_s=300.0),
                                       gyro_params=params, seed=2)
     paid_arcsec = np.cumsum(run.frame["rate_dph"])        # deg/h over 1 s = arcsec

@@ -108,10 +108,10 @@ class GyroParams:
     instability_tau_s: tuple[float, ...] = (100.0, 1000.0, 10000.0)   # their correlation times, s
     pulse_weight_arcsec: float = 1.0       # angle per output pulse, arcsec
     # scale factor error (IEEE Std 647), relative to the nominal pulse weight, ppm
-    sf_error_ppm: float = 15.0             # at reference_c of the block mean
-    sf_tc_ppm_per_c: float = 0.05          # per degC of the block mean off reference_c
-    sf_asymmetry_ppm: float = 2.0          # positive minus negative inputs' scale factor
-    sf_nonlinearity_ppm: float = 3.0       # cubic term: relative error at sf_full_scale_dps
+    sf_error_ppm: float = 0.0              # at reference_c of the block mean (0: the nominal weight)
+    sf_tc_ppm_per_c: float = 0.0           # per degC of the block mean off reference_c
+    sf_asymmetry_ppm: float = 0.0          # positive minus negative inputs' scale factor
+    sf_nonlinearity_ppm: float = 0.0       # cubic term: relative error at sf_full_scale_dps
     sf_full_scale_dps: float = 300.0       # deg/s, where the cubic term reaches sf_nonlinearity_ppm
     lock_time_s: float = 2.0               # ignition to laser lock, s
     warmup_flag_s: float = 600.0           # status shows "warming up" this long, s

@@ -21,6 +21,7 @@ feels the turned geometry while the table's own angles (commands, read-backs) st
 All functions take angles in deg as numpy arrays (or scalars) and broadcast.
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,11 +53,19 @@ class TableAlignment:
     outer_tilt_toward_deg: float = 0.0  # azimuth its top leans toward, clockwise from north, deg
 
     def matrix(self) -> np.ndarray:
-        """Rotation from the nominal table frame to the site frame, (3, 3) (exactly I when aligned)."""
-        toward = np.radians(self.outer_tilt_toward_deg)
-        lean_to = np.array([np.sin(toward), np.cos(toward), 0.0])  # ENU
-        # a right-hand turn about up x lean_to carries up toward lean_to
-        return rotation(np.cross(UP, lean_to), self.outer_tilt_deg) @ rotation(OUTER_AXIS, self.azimuth_offset_deg)
+        """Rotation from the nominal table frame to the site frame, (3, 3) (exactly I when aligned);
+        read-only, computed once per alignment (the twin asks at every sub-step of a spinning table)."""
+        return _alignment_matrix(self.azimuth_offset_deg, self.outer_tilt_deg, self.outer_tilt_toward_deg)
+
+
+@functools.cache
+def _alignment_matrix(azimuth_offset_deg: float, outer_tilt_deg: float, outer_tilt_toward_deg: float) -> np.ndarray:
+    toward = np.radians(outer_tilt_toward_deg)
+    lean_to = np.array([np.sin(toward), np.cos(toward), 0.0])  # ENU
+    # a right-hand turn about up x lean_to carries up toward lean_to
+    matrix = rotation(np.cross(UP, lean_to), outer_tilt_deg) @ rotation(OUTER_AXIS, azimuth_offset_deg)
+    matrix.flags.writeable = False
+    return matrix
 
 
 ALIGNED = TableAlignment()
@@ -78,11 +87,14 @@ def sensitive_axis(outer_deg, inner_deg, tilt_deg, alignment: TableAlignment = A
 
 
 def earth_rate_on_axis(outer_deg, inner_deg, latitude_deg, tilt_deg,
-                       alignment: TableAlignment = ALIGNED) -> np.ndarray:
-    """Earth's rotation seen on the sensitive axis, deg/h."""
+                       alignment: TableAlignment = ALIGNED, body: np.ndarray | None = None) -> np.ndarray:
+    """Earth's rotation seen on the sensitive axis, deg/h (`body`: body_to_enu of the same
+    arguments, when the caller has it already)."""
     lat = np.radians(np.asarray(latitude_deg, float))[..., None]
     earth = EARTH_RATE_DPH * np.concatenate((np.zeros_like(lat), np.cos(lat), np.sin(lat)), axis=-1)
-    return np.sum(earth * sensitive_axis(outer_deg, inner_deg, tilt_deg, alignment), axis=-1)
+    if body is None:
+        body = body_to_enu(outer_deg, inner_deg, tilt_deg, alignment)
+    return np.sum(earth * body[..., :, 2], axis=-1)
 
 
 def table_rate_on_axis(outer_deg, inner_deg, outer_rate_dps, inner_rate_dps,
@@ -101,6 +113,10 @@ def table_rate_on_axis(outer_deg, inner_deg, outer_rate_dps, inner_rate_dps,
     return np.sum(spin_dph * sensitive_axis(outer_deg, inner_deg, tilt_deg), axis=-1)
 
 
-def up_in_body(outer_deg, inner_deg, tilt_deg, alignment: TableAlignment = ALIGNED) -> np.ndarray:
-    """The local vertical in the gyro body frame, (..., 3): where convection rises."""
-    return np.swapaxes(body_to_enu(outer_deg, inner_deg, tilt_deg, alignment), -1, -2) @ UP
+def up_in_body(outer_deg, inner_deg, tilt_deg, alignment: TableAlignment = ALIGNED,
+               body: np.ndarray | None = None) -> np.ndarray:
+    """The local vertical in the gyro body frame, (..., 3): where convection rises (`body` as in
+    earth_rate_on_axis)."""
+    if body is None:
+        body = body_to_enu(outer_deg, inner_deg, tilt_deg, alignment)
+    return np.swapaxes(body, -1, -2) @ UP

@@ -58,10 +58,16 @@ class World:
             dt = min(MAX_SUBSTEP_S, t_s - self._t)
             held.append(self._step(dt))
             self._t += dt
-        if self.gyro is not None and held:
-            omega_in, up_body = self._gyro_geometry(np.array([state for _, _, state in held]))
-            for (dt, air_c, _), omega, up in zip(held, omega_in, up_body, strict=True):
-                self.gyro.advance(dt, air_c=air_c, omega_in_dph=float(omega), up_body=up)
+        if self.gyro is None or not held:
+            return
+        if all(state == self._geometry_key for _, _, state in held):   # the table holds still
+            omega, up = self._geometry
+            for dt, air_c, _ in held:
+                self.gyro.advance(dt, air_c=air_c, omega_in_dph=omega, up_body=up)
+            return
+        omega_in, up_body = self._gyro_geometry(np.array([state for _, _, state in held]))
+        for (dt, air_c, _), omega, up in zip(held, omega_in, up_body, strict=True):
+            self.gyro.advance(dt, air_c=air_c, omega_in_dph=float(omega), up_body=up)
 
     def logger_readings(self) -> np.ndarray:
         """The logger's spot readings now, degC (callers hold `lock`; after `sync`). With no gyro the
@@ -144,9 +150,10 @@ class World:
         if changed.any():
             outer, inner, outer_rate, inner_rate = states[changed].T
             tilt, alignment = self.fixture_tilt_deg, self.alignment
-            omega_new = (kinematics.earth_rate_on_axis(outer, inner, self.latitude_deg, tilt, alignment)
+            body = kinematics.body_to_enu(outer, inner, tilt, alignment)   # once for both (the cost)
+            omega_new = (kinematics.earth_rate_on_axis(outer, inner, self.latitude_deg, tilt, alignment, body=body)
                          + kinematics.table_rate_on_axis(outer, inner, outer_rate, inner_rate, tilt))
-            up_new = kinematics.up_in_body(outer, inner, tilt, alignment)
+            up_new = kinematics.up_in_body(outer, inner, tilt, alignment, body=body)
         else:
             omega_new, up_new = np.zeros(0), np.zeros((0, 3))
         # each sub-step takes the latest computed row at or before it (row -1: the remembered one)
