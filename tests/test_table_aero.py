@@ -51,6 +51,14 @@ def test_mode_and_rate_demands_are_two_letter_mnemonics():
                 (b"MO B\r", b"*\r"), NO_ERROR], action)
 
 
+def test_a_scale_factor_plateau_rate_fills_the_signed_field_and_reads_back():
+    def action(driver):
+        driver.command_rate(Axis.OUTER, -300.0)
+        return driver.read_rate(Axis.OUTER)
+    assert run_script([(b"RA A -300.000\r", b"*\r"), NO_ERROR, (b"R? A\r", b"-300.000\r")], action,
+                      max_rate_dps=300.0) == -300.0
+
+
 def test_read_state_reads_both_axes_then_the_interlock():
     reading = run_script([(b"P? A\r", b"+270.000\r"), (b"P? B\r", b"-035.500\r"), (b"R? A\r", b"+000.000\r"),
                           (b"R? B\r", b"-000.004\r"), (b"IS\r", b"C\r")], lambda d: d.read_state())
