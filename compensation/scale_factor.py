@@ -3,29 +3,31 @@
 
 A run declaring `characterization: [scale_factor]` holds the table's outer axis at constant rates
 with the sensitive axis on it (procedures/scale_factor.yaml), each plateau a segment named
-`sf_<rate>_<group>` and each rest `sf_rest_<group>`, where the group (the chamber temperature, e.g.
-`+20`) gathers one input-output line. Per plateau: input x = the table's read-back rate projected
-on the sensitive axis plus the Earth rate there (deg/h; the read-back, not the demand, so the
-table's own rate error is the table's to report), output y = the mean measured rate (deg/h at the
-nominal pulse weight). Only rows where the read-back shows the plateau's steady rate count, less
-the first two (the last of the spin-up may share their bin), and none of a hold or pause.
+`sf_<rate>_<group>` and each rest `sf_rest*_<group>`, the group naming its chamber temperature
+(`+20`). Per plateau: input x = the table's read-back rate projected on the sensitive axis plus the
+Earth rate there (deg/h; the read-back, not the demand, so the table's own rate error does not
+enter), output y = the mean measured rate (deg/h at the nominal pulse weight) over the longest run
+of rows whose output stands at the plateau's level (less EDGE_ROWS at each end) and none of a hold
+or pause.
 
-Per group, a weighted least-squares fit y = b + K x + A |x| (b: the bias): K is the scale factor in
-the standard's sense (output per input; the nominal pulse weight over K is the arcsec/pulse
-figure), 2A/K its asymmetry (positive minus negative inputs, relative). Nonlinearity is the
-largest deviation of a plateau's output from that fit, relative to the full-scale output
-K x_max (ppm of full scale). Across groups, K against the block temperature (the mean of T1 and
-T2) is a line: its value at 20 degC and its slope relative to it (the temperature coefficient).
+One weighted least-squares fit over every plateau (docs/decisions/0022a):
+y = b_g + d_g (t - t_g) + K x + K c (T - 20) x + A |x|, a bias and its drift per group (the rests at
+both ends fix them), T each plateau's block temperature (mean of T1 and T2). K is the scale factor
+at 20 degC in the standard's sense (output per input; the nominal pulse weight over K is the
+arcsec/pulse figure), c its temperature coefficient, 2A/K the asymmetry (positive minus negative
+inputs, relative). Nonlinearity: the largest residual of a group relative to its full-scale output
+K x_max (ppm of full scale), the worst group reported.
 
 How U (k = 2) is evaluated: each plateau's output carries the standard error of its rows' mean
 (sigma / sqrt(n), conservative: quantization carries between rows); its input the read-back's
-last digit (READBACK_RESOLUTION_DPS, rectangular), propagated through K. The fit covariance gives
-u(K), u(A), u(b) and each residual's standard uncertainty; u of the temperature line's intercept
-adds the slope times the block temperature's uncertainty (the bench's stated sensor uncertainty
-and where between T1 and T2 the block mean lies, rectangular). The sensitive axis' alignment on
-the outer axis (fixture tilt u 0.02 deg) moves the input by 1 - cos(u) = 6e-8: left out.
-The 300 deg/s plateaus of a unit with a fine pulse weight or a slow sample rate can saturate the
-rate frame's 32-bit pulse counter: such a plateau is named and left out, never read as a bad SF.
+last digit (READBACK_RESOLUTION_DPS, rectangular) and the read-backs' scatter, propagated through
+K ~ 1. The fit covariance gives u(K), u(c), u(A) and each residual's standard uncertainty; u(K)
+adds K c times the block temperature's uncertainty (the bench's stated sensor uncertainty and where
+between T1 and T2 the block mean lies, rectangular), since a common temperature offset moves K at
+20 degC. The sensitive axis' alignment on the outer axis (fixture tilt u 0.02 deg) moves the input
+by 1 - cos(u) = 6e-8: left out. A plateau whose output reaches the rate frame's 32-bit pulse
+counter limit (a fine pulse weight, a slow sample rate) is named and left out, never read as a bad
+scale factor; the range verified then ends below it.
 """
 
 import re
@@ -101,6 +103,7 @@ def plateaus(run: CharacterizedRun) -> tuple[list[Plateau], list[str]]:
         at_final = np.abs(table - table[-1]) <= STEADY_TOLERANCE_DPS   # the read-backs of the plateau
         keep = rows.iloc[_steady_run(rows["rate_dph"].to_numpy(), at_final)]
         if len(keep) < 2:
+            warnings.warn(f"run {run.name}: {label}: no steady output to read, left out", stacklevel=2)
             continue
         rate = keep["rate_dph"].to_numpy()
         if np.abs(rate).max() >= counter_limit_dph * (1.0 - 1e-9):
