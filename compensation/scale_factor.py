@@ -27,7 +27,10 @@ between T1 and T2 the block mean lies, rectangular), since a common temperature 
 20 degC. The sensitive axis' alignment on the outer axis (fixture tilt u 0.02 deg) moves the input
 by 1 - cos(u) = 6e-8: left out. A plateau whose output reaches the rate frame's 32-bit pulse
 counter limit (a fine pulse weight, a slow sample rate) is named and left out, never read as a bad
-scale factor; the range verified then ends below it.
+scale factor; the range verified then ends below it. A plateau whose output is more than 1000 ppm
++ 10 deg/h off its input is left out with a warning: its gyro rows and the table's read-backs do not
+belong together (on an overloaded machine at 1000x the recorded gyro data lagged the table by a
+whole plateau), which also refuses a unit whose pulse weight is more than 1000 ppm off the config's.
 """
 
 import re
@@ -113,6 +116,12 @@ def plateaus(run: CharacterizedRun) -> tuple[list[Plateau], list[str]]:
         inner = float(keep["inner_deg"].mean())
         on_axis = float(earth.table_rate_on_axis(0.0, inner, 1.0, 0.0, tilt))   # deg/h per deg/s
         x = on_axis * spin.mean() + float(keep["omega0_dph"].mean())
+        if abs(rate.mean() - x) > STEADY_RELATIVE * abs(x) + STEADY_ABSOLUTE_DPH:
+            warnings.warn(f"run {run.name}: {label}: output {rate.mean():.6g} deg/h does not follow the table's "
+                          f"{x:.6g} deg/h (beyond 1000 ppm + 10 deg/h): gyro data and table read-backs do not "
+                          "line up (lost frames, a clock too fast for the machine) or the pulse weight is off; "
+                          "left out", stacklevel=2)
+            continue
         u_x = abs(on_axis) * np.hypot(READBACK_RESOLUTION_DPS / np.sqrt(12.0), spin.std())
         block = 0.5 * (keep["t1_c"] + keep["t2_c"]).to_numpy()
         u_block = np.hypot(u_sensor / np.sqrt(2.0), np.abs(keep["t1_c"] - keep["t2_c"]).mean() / np.sqrt(12.0))

@@ -164,3 +164,15 @@ def test_saturated_plateaus_are_named_and_left_out_not_read_as_a_scale_factor(tm
     spinning = [p for p in found if p.table_dps]
     # the recording carries the weight the unit reports (0.0005 arcsec): the plateaus kept are unclipped
     assert all(abs(p.y_dph / p.x_dph - 1.0) < 1e-3 for p in spinning)   # 1e-3: the switch-on bias at 1 deg/s
+
+
+def test_a_plateau_whose_output_does_not_follow_the_table_is_named_and_left_out(run):
+    # the read-backs of the +10 deg/s plateau turned round: the gyro rows and the table disagree, as when
+    # the recorded gyro data lags the table by a plateau
+    number = next(n for n, name in run.frame.attrs["segment_labels"].items() if name == "sf_+10_+20")
+    frame = run.frame.copy()
+    mine = frame["segment"] == number
+    frame.loc[mine, "outer_rate_dps"] = -frame.loc[mine, "outer_rate_dps"]
+    with pytest.warns(UserWarning, match=r"sf_\+10_\+20: output .* does not follow the table"):
+        found, _ = plateaus(dataclasses.replace(run, frame=frame))
+    assert "sf_+10_+20" not in {p.segment for p in found} and "sf_-10_+20" in {p.segment for p in found}
