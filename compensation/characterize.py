@@ -5,20 +5,29 @@ is a statement about several runs together."""
 
 from collections.abc import Sequence
 
-from compensation import scale_factor
-from compensation.datasheet import Characterization, CharacterizedRun, Parameter
+from compensation.datasheet import Characterization, CharacterizationError, CharacterizedRun, Parameter
+from compensation.noise_datasheet import characterize_noise
+from compensation.scale_factor import characterize_scale_factor
+from compensation.thermal_model import characterize_thermal_model
 
-# tag -> characterization; each analysis module registers its own.
+# tag -> characterization, in the data sheet's order; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
-CHARACTERIZATIONS[scale_factor.TAG] = scale_factor.characterize_scale_factor
+CHARACTERIZATIONS["scale_factor"] = characterize_scale_factor
+CHARACTERIZATIONS["noise"] = characterize_noise
+CHARACTERIZATIONS["thermal_model"] = characterize_thermal_model
 
 
-def characterize(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> list[Parameter]:
+def characterize_each(runs: Sequence[tuple[CharacterizedRun, Sequence[str]]]) -> tuple[list[Parameter], list[str]]:
     """Every data-sheet parameter the runs measure: (run, its procedure's tags) pairs in, the
-    parameters in the order of the tags' registration out."""
-    parameters = []
+    parameters in the order of the tags' registration out, and one note per characterization that
+    could not give its parameters (the others still do)."""
+    parameters, notes = [], []
     for tag, analysis in CHARACTERIZATIONS.items():
         tagged = [run for run, tags in runs if tag in tags]
-        if tagged:
+        if not tagged:
+            continue
+        try:
             parameters += analysis(tagged)
-    return parameters
+        except CharacterizationError as e:
+            notes.append(f"{tag}: {e}")
+    return parameters, notes

@@ -41,10 +41,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from compensation import earth
-from compensation.datasheet import CharacterizedRun, Parameter
+from compensation.datasheet import CharacterizationError, CharacterizedRun, Parameter
 from compensation.schema import META_BENCH, META_GYRO
 
-TAG = "scale_factor"
 PULSE_COUNT_MAX = (1 << 31) - 1      # the rate frame's i32 (drivers/gyro_frames.py, ADR 0011a)
 READBACK_RESOLUTION_DPS = 1e-4       # deg/s, the table read-back's last digit (acutrol dialect)
 STEADY_TOLERANCE_DPS = 0.01          # deg/s: a read-back this close to the plateau's last is steady
@@ -60,8 +59,9 @@ REFERENCE_C = 20.0                   # degC, where the scale factor is stated
 _SEGMENT = re.compile(r"^sf_(?P<rate>rest[a-z]*|[+-]?\d+(?:\.\d+)?)_(?P<group>[^_]+)$")
 
 
-class ScaleFactorRefused(ValueError):
-    """The runs cannot give the scale factor parameters (the message names the run and what is missing)."""
+class ScaleFactorRefused(CharacterizationError):
+    """The runs cannot give the scale factor parameters (the message names the run and what is missing);
+    the data sheet shows it as a note and the other characterizations go on."""
 
 
 @dataclass(frozen=True)

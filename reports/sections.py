@@ -9,11 +9,13 @@ and the traceability of every input file.
 import math
 from datetime import UTC, datetime
 
+from compensation.noise_model import TERMS, NoiseFit
 from compensation.schema import META_BENCH, META_GYRO, META_INSTRUMENTS, META_SOFTWARE
 from reports import evidence, plots, thermal
 from reports.analysis import RunAnalysis
 from reports.content import ReportContent
 from reports.coverage import RunCoverage
+from reports.datasheet import u_text, value_text
 from reports.numbers import DASH, num, percent
 from reports.pdf import Column, Document
 from reports.runs import Run
@@ -35,6 +37,7 @@ def _utc(t_s: float) -> str:
 def write_all(doc: Document, c: ReportContent) -> None:
     identification(doc, c)
     verdict(doc, c)
+    datasheet(doc, c)
     signatures(doc, c)
     doc.new_page()
     evidence.run_roles(doc, c)
@@ -109,6 +112,26 @@ def verdict(doc: Document, c: ReportContent) -> None:
     rule = c.unit_type.decision_rule
     doc.paragraph(f"Decision rule (spec {c.unit_type.spec_version}): {decision_rule(rule.rule, rule.stated_risk)}",
                   size=7.5)
+
+
+def datasheet(doc: Document, c: ReportContent) -> None:
+    """The data sheet after the verdict: what the unit is, beside whether it is accepted."""
+    sheet = c.datasheet
+    if not sheet.rows and not sheet.notes:
+        return
+    doc.heading("Data sheet (IEEE Std 647)")
+    rows = [[f"{r.parameter.name} [{r.parameter.unit}]", value_text(r.parameter), u_text(r.parameter),
+             r.limit.describe() if r.limit else DASH, r.conformity_text, r.parameter.method,
+             f"{r.parameter.procedure}: {', '.join(r.parameter.runs)}"] for r in sheet.rows]
+    colors = {n: VERDICT_COLORS[r.conformity] for n, r in enumerate(sheet.rows)
+              if r.conformity is not None and r.conformity != Verdict.PASS}
+    doc.table([Column("parameter", 0.2), Column("value", 0.07, "right"), Column("U (k=2)", 0.07, "right"),
+               Column("spec limit", 0.08), Column("conformity", 0.1), Column("method", 0.3),
+               Column("procedure: run", 0.18)], rows, colors=colors, size=6)
+    for note in sheet.notes:
+        doc.paragraph(f"Not measured: {note}", size=7.5, color=VERDICT_COLORS["INCOMPLETE"])
+    doc.paragraph("The data sheet characterizes the unit; the verdict above is the specification's requirements "
+                  "alone. Conformity to a data-sheet limit follows the same decision rule.", size=7.5)
 
 
 def measurand(doc: Document, c: ReportContent) -> None:
@@ -329,13 +352,24 @@ def allan_page(doc: Document, c: ReportContent) -> None:
     doc.heading("Allan deviation (overlapping, octave taus) of the residual")
     axes = doc.axes(3.9 * len(c.analyses[:2]), n=len(c.analyses[:2]), share_x=False)
     for ax, a in zip(axes, c.analyses[:2], strict=True):
-        m = a.evaluation.whole.compensated
-        plots.allan(ax, a.raw_adev, a.comp_adev, m.arw_dpsh, m.bias_instability_dph, a.run.name)
-    rows = [[a.run.name, side, num(getattr(a.evaluation.whole, side).arw_dpsh),
-             num(getattr(a.evaluation.whole, side).bias_instability_dph)]
-            for a in c.analyses for side in ("raw", "compensated")]
-    doc.table([Column("run", 0.5), Column("signal", 0.16), Column("ARW, deg/sqrt(h)", 0.17, "right"),
-               Column("bias instability, deg/h", 0.17, "right")], rows)
+        plots.allan(ax, a.raw_adev, a.comp_adev, a.comp_noise if isinstance(a.comp_noise, NoiseFit) else None,
+                    a.run.name)
+    doc.paragraph("Noise model of the compensated residual (IEEE Std 952 Annex C): AVAR = 3 Q^2/tau^2 + N^2/tau "
+                  "+ (2 ln2/pi) B^2 + K^2 tau/3 + R^2 tau^2/2, weighted by each tau's equivalent degrees of "
+                  "freedom, coefficients >= 0; value +- U (k = 2) from the fit covariance, '<' an upper bound "
+                  "where the data does not resolve the term. Over a whole run the residual's drift enters B, K "
+                  "and R; the data sheet reads the noise from the static dwells only.", size=7)
+    columns = [Column("run", 0.3), Column("taus fitted, s", 0.1, "right")] + [
+        Column(f"{t.name.split()[-1]}, {t.unit}", 0.12, "right") for t in TERMS]
+    rows = []
+    for a in c.analyses:
+        fit = a.comp_noise
+        if isinstance(fit, NoiseFit):
+            rows.append([a.run.name, f"{fit.taus_s[0]:g}-{fit.taus_s[-1]:g}",
+                         *(plots.term_text(e) for e in fit.estimates)])
+        else:
+            rows.append([a.run.name, f"not fitted: {fit}"] + [""] * len(TERMS))
+    doc.table(columns, rows, size=7)
 
 
 # --- traceability -------------------------------------------------------------------------------
