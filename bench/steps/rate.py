@@ -2,9 +2,10 @@
 
 The scale factor plateaus of IEEE Std 647: the sensitive axis stands on the outer axis (a move to
 R0 first, ADR 0001), so the gyro sees the whole table rate. The spin-up lies inside the step's
-segment; the read-backs recorded while it settles and after it show the analysis which part of
-the segment turned at the steady rate. The table keeps turning at the end: the next rate or move
-step takes it from there, so no spin-down is recorded as if it were the plateau.
+segment (the analysis reads the plateau where the gyro output stands still); the read-backs
+recorded while it settles and at its end give the rate the table turned at. The table keeps
+turning at the end: the next rate or move step takes it from there, so no spin-down is recorded
+as if it were the plateau.
 """
 
 from typing import Literal
