@@ -10,7 +10,7 @@ enter), output y = the mean measured rate (deg/h at the nominal pulse weight) ov
 of rows whose output stands at the plateau's level (less EDGE_ROWS at each end) and none of a hold
 or pause.
 
-One weighted least-squares fit over every plateau (docs/decisions/0022a):
+One weighted least-squares fit over every plateau (docs/decisions/0024):
 y = b_g + d_g (t - t_g) + K x + K c (T - 20) x + A |x|, a bias and its drift per group (the rests at
 both ends fix them), T each plateau's block temperature (mean of T1 and T2). K is the scale factor
 at 20 degC in the standard's sense (output per input; the nominal pulse weight over K is the
