@@ -9,11 +9,13 @@ from compensation.bias_temperature import bias_temperature
 from compensation.datasheet import Characterization, CharacterizationError, CharacterizedRun, Parameter
 from compensation.noise_datasheet import characterize_noise
 from compensation.repeatability import repeatability
+from compensation.scale_factor import characterize_scale_factor
 from compensation.thermal_model import characterize_thermal_model
 from compensation.warmup import warmup
 
 # tag -> characterization, in the data sheet's order; each analysis module registers its own.
 CHARACTERIZATIONS: dict[str, Characterization] = {}
+CHARACTERIZATIONS["scale_factor"] = characterize_scale_factor
 CHARACTERIZATIONS["noise"] = characterize_noise
 CHARACTERIZATIONS["bias_temperature"] = bias_temperature
 CHARACTERIZATIONS["warmup"] = warmup
