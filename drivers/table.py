@@ -6,7 +6,7 @@ drivers.visa_link); the command set is a dialect plugin (`drivers.table_dialect`
 bench's limits before a byte is sent; every exchange has a wall-clock timeout; every command is
 followed by an error-queue query, so a fault the controller noticed between commands surfaces at
 once. Commands are idempotent (absolute demands), so a link found dropped is reopened and the
-exchange repeated once.
+exchange repeated once (drivers/line_link.py, shared with the SCPI data-acquisition logger).
 """
 
 import logging
@@ -15,21 +15,18 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import serial
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from drivers.clock import BenchClock
-from drivers.errors import InstrumentError, InstrumentTimeout, InstrumentUnreachable, LimitViolation
+from drivers.errors import InstrumentError, InstrumentTimeout, LimitViolation
 from drivers.identity import InstrumentIdentity
+from drivers.line_link import LineLink
 from drivers.plugins import PluginError
 from drivers.table_dialect import Axis, AxisMode, AxisStatus, ReplyError, table_dialect
-from drivers.visa_link import VisaLink, is_visa_resource
 
 log = logging.getLogger(__name__)
 
 INSTRUMENT = "table"
-_MAX_REPLY = 256  # bytes: a longer "line" is noise, not a reply
-_MAX_QUEUED = 16  # error-queue entries read at most in one drain (the controller keeps 16)
 # deg: a continuous axis reaches every angle, so a demand beyond one turn either way is a typo (1e9)
 CONTINUOUS_TURN_DEG = 360.0
 
@@ -99,10 +96,6 @@ class TableReading:
     interlock_closed: bool
 
 
-class _LinkLost(Exception):
-    """The link broke under an exchange (peer closed, device unplugged)."""
-
-
 class TableDriver:
     """Client of one two-axis table controller."""
 
@@ -110,19 +103,22 @@ class TableDriver:
         self.settings = settings
         self.clock = clock
         self._dialect = table_dialect(settings.dialect)
-        self._link: serial.SerialBase | VisaLink | None = None
+        s = settings
+        self._link = LineLink(INSTRUMENT, s.url, visa_library=s.visa_library, timeout_s=s.timeout_s,
+                              baudrate=s.baudrate, terminator=self._dialect.terminator, on_open=self._set_limits,
+                              encode=self._dialect.encode, decode=self._dialect.decode)
         self._lock = threading.RLock()  # one exchange (and its error check) at a time
 
     # --- link -----------------------------------------------------------------------------
     def connect(self) -> None:
         """Open the link and set the bench's acceleration limit on both axes."""
         with self._lock:
-            if self._link is None:
-                self._open()
+            if not self._link.is_open:
+                self._link.open()
 
     def close(self) -> None:
         with self._lock:
-            self._drop()
+            self._link.drop()
 
     def __enter__(self) -> "TableDriver":
         self.connect()
@@ -282,75 +278,17 @@ class TableDriver:
 
     def _queued_errors(self) -> list[str]:
         """Drain the controller's error queue: its entries, oldest first."""
-        entries = []
-        for _ in range(_MAX_QUEUED):
-            code, text = self._parse(self._dialect.parse_error, self._transact(self._dialect.error_query()))
-            if code == 0:
-                break
-            entries.append(f'{code},"{text}"')
-        return entries
+        return self._link.queued_errors(self._dialect.error_query(),
+                                        lambda reply: self._parse(self._dialect.parse_error, reply))
 
     def _transact(self, command: str) -> str:
         """Send one line, return the reply line, opening (or once reopening) the link as needed."""
-        if self._link is None:
-            self._open()
-        try:
-            return self._exchange(command)
-        except _LinkLost:
-            self._drop()
-            self._open()
-            try:
-                return self._exchange(command)
-            except _LinkLost as exc:
-                self._drop()
-                raise InstrumentError(INSTRUMENT, f"link lost during {command!r}", str(exc)) from None
+        return self._link.transact(command)
 
-    def _exchange(self, command: str) -> str:
-        terminator = self._dialect.terminator
-        try:
-            self._link.write(self._dialect.encode(command))
-            line = self._link.read_until(terminator, _MAX_REPLY)
-        except serial.SerialTimeoutException:
-            self._drop()
-            raise InstrumentTimeout(INSTRUMENT, f"could not send {command!r} within "
-                                    f"{self.settings.timeout_s} s") from None
-        except (serial.SerialException, OSError) as exc:
-            raise _LinkLost(str(exc)) from None
-        if not line.endswith(terminator):
-            self._drop()  # a late reply would answer the next command: start clean
-            raise InstrumentTimeout(INSTRUMENT, f"no complete reply to {command!r} within "
-                                    f"{self.settings.timeout_s} s", line.decode("ascii", "replace") or None)
-        return self._dialect.decode(line)
-
-    def _open(self) -> None:
-        url, s = self.settings.url, self.settings
-        try:
-            if is_visa_resource(url):
-                self._link = VisaLink(url, s.visa_library, s.timeout_s, s.baudrate)
-            else:
-                self._link = serial.serial_for_url(url, baudrate=s.baudrate, timeout=s.timeout_s,
-                                                   write_timeout=s.timeout_s)
-        except (serial.SerialException, OSError, ValueError) as exc:
-            raise InstrumentUnreachable(INSTRUMENT, f"cannot open {url}", str(exc)) from None
-        try:
-            for axis in Axis:
-                self._expect_ack(self._dialect.accel_limit(axis, self.settings.max_accel_dps2))
-        except _LinkLost as exc:
-            self._drop()
-            raise InstrumentUnreachable(INSTRUMENT, f"{url} opened, then closed at once", str(exc)) from None
-        except InstrumentError:
-            self._drop()
-            raise
-
-    def _expect_ack(self, command: str) -> None:
-        reply = self._exchange(command)
-        if not self._dialect.is_ack(reply):
-            raise InstrumentError(INSTRUMENT, f"refused {command!r}", self._dialect.refusal(reply) or reply)
-
-    def _drop(self) -> None:
-        link, self._link = self._link, None
-        if link is not None:
-            try:
-                link.close()
-            except (serial.SerialException, OSError):
-                pass  # closing a broken link: nothing more to lose
+    def _set_limits(self) -> None:
+        """On every (re)open: the bench's acceleration limit on both axes."""
+        for axis in Axis:
+            command = self._dialect.accel_limit(axis, self.settings.max_accel_dps2)
+            reply = self._link.exchange(command)
+            if not self._dialect.is_ack(reply):
+                raise InstrumentError(INSTRUMENT, f"refused {command!r}", self._dialect.refusal(reply) or reply)
