@@ -8,9 +8,10 @@ the `simulator` section and the addresses differ. Any real instrument forces clo
 import hashlib
 import os
 from pathlib import Path
+from typing import Annotated
 from urllib.parse import parse_qs, urlsplit
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
 from bench import station
 from bench.yamlfile import InputError, YamlDoc
@@ -19,6 +20,7 @@ from drivers.chamber import ChamberSettings
 from drivers.gyro import GyroSettings
 from drivers.gyro_frames import SLOWEST_RATE_HZ, pulse_count_problem, sample_rate_problem, serial_problem
 from drivers.logger import LoggerSettings
+from drivers.logger_scpi import ScpiDaqSettings
 from drivers.modbus_map import is_profile_path
 from drivers.table import TableSettings
 from reports.unit_types import DEFAULT_UNIT_TYPES, UnitTypeError, load_unit_types
@@ -137,6 +139,21 @@ class Alerts(_Section):
     hold_repeat_min: float = Field(30.0, gt=0, description="wall min before the same hold is told again")
 
 
+LOGGER_KINDS = ("modbus", "scpi_daq")   # drivers.logger.LoggerSettings, drivers.logger_scpi.ScpiDaqSettings
+
+
+def _logger_kind(value) -> str:
+    """Which logger a `logger` section describes: its `kind`, else the Modbus module (the first kind,
+    which configs written before there were two do not name)."""
+    kind = value.get("kind", "modbus") if isinstance(value, dict) else getattr(value, "kind", "modbus")
+    return str(kind)
+
+
+LoggerSection = Annotated[Annotated[LoggerSettings, Tag("modbus")] | Annotated[ScpiDaqSettings, Tag("scpi_daq")],
+                          Discriminator(_logger_kind, custom_error_type="logger_kind",
+                                        custom_error_message=f"kind must be one of {', '.join(LOGGER_KINDS)}")]
+
+
 class BenchConfig(_Section):
     station: str = "bench-1"
     speed: float = Field(1.0, gt=0, description="clock acceleration; forced to 1 with real instruments")
@@ -145,7 +162,7 @@ class BenchConfig(_Section):
     chamber: ChamberSettings = ChamberSettings()
     table: TableSettings = TableSettings()
     gyro: GyroSettings = GyroSettings()
-    logger: LoggerSettings | None = Field(
+    logger: LoggerSection | None = Field(
         None, description="a multi-channel temperature logger on the unit (channels named and placed); "
                           "empty: the bench has none")
     orientations: dict[str, tuple[float, float]] = Field(
@@ -272,7 +289,10 @@ def load_bench_config(path: Path | str | None = None, *, speed: float | None = N
     data = _profile_beside_the_file(dict(doc.data or {}), path.resolve().parent)
     if speed is not None:
         data["speed"] = speed
-    config = doc.validate(BenchConfig, data)
+    logger = data.get("logger")
+    if isinstance(logger, dict) and logger.get("kind", "modbus") not in LOGGER_KINDS:
+        raise doc.error(("logger", "kind"), f"expected one of {', '.join(LOGGER_KINDS)}, got {logger['kind']!r}")
+    config = doc.validate(BenchConfig, data, tags=frozenset(LOGGER_KINDS))
     problems = config.safe_state_problems() + config.pulse_count_problems()
     if problems:
         raise InputError("\n".join(str(doc.error(field, message)) for field, message in problems))

@@ -188,17 +188,29 @@ class YamlDoc:
                 return self.line_of[tuple(path[:n])]
         return "?"
 
+    def _in_document(self, loc: tuple, tags: frozenset) -> tuple:
+        """A pydantic location without the union `tags` it inserts (`logger.scpi_daq.channels`: the
+        kind of logger that was tried), so the field named is the one the file has."""
+        path: tuple = ()
+        for key in loc:
+            if key in tags and path + (key,) not in self.line_of:
+                continue
+            path += (key,)
+        return path
+
     def error(self, path: tuple, message: str) -> InputError:
         return InputError(f"{self.path}:{self.line(path)}: {_field(path)}: {message}")
 
-    def validate(self, model: type[BaseModel], data: Any = None, prefix: tuple = ()) -> BaseModel:
-        """Validate `data` (default: the whole document) against a pydantic model, errors at file:line."""
+    def validate(self, model: type[BaseModel], data: Any = None, prefix: tuple = (),
+                 tags: frozenset = frozenset()) -> BaseModel:
+        """Validate `data` (default: the whole document) against a pydantic model, errors at file:line;
+        `tags`: the model's discriminated-union tags, left out of the fields named."""
         try:
             return model.model_validate(self.data if data is None else data)
         except ValidationError as exc:
             problems = []
             for err in exc.errors():
-                loc = prefix + tuple(err["loc"])
+                loc = self._in_document(prefix + tuple(err["loc"]), tags)
                 problems.append(str(self.error(loc, _expected(err))))
             raise InputError("\n".join(problems)) from None
 

@@ -28,15 +28,29 @@ class LoggerChannel(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     name: str = Field(pattern=r"^[a-z][a-z0-9_]*$", description="name in the recording, e.g. anode")
-    input: int = Field(ge=0, description="module input number (0-based)")
+    input: int = Field(ge=0, description="module input number (0-based); on a SCPI DAQ its channel, e.g. 101")
     location: str = Field("", description="where on the unit, in words")
     sensor: Literal[SENSOR_TYPES] = "thermocouple_t"
     position_mm: tuple[float, float] = Field((0.0, 0.0), description="[x, y] on the unit's drawing, mm")
 
 
-class LoggerSettings(ModbusSettings):
-    """How to reach the logger and what is wired to it."""
+def wiring_problem(channels: tuple[LoggerChannel, ...]) -> str | None:
+    """Why a channel list cannot be wired (a name or an input given twice), for either logger kind."""
+    names, wired = set(), set()
+    for channel in channels:
+        if channel.name in names:
+            return f"channel name {channel.name!r} given twice"
+        if channel.input in wired:
+            return f"input {channel.input} wired to two channels"
+        names.add(channel.name)
+        wired.add(channel.input)
+    return None
 
+
+class LoggerSettings(ModbusSettings):
+    """How to reach a Modbus logger module and what is wired to it."""
+
+    kind: Literal["modbus"] = "modbus"    # the other kind: drivers.logger_scpi (a SCPI DAQ over VISA)
     port: int = Field(default=15023, ge=1, le=65535)   # bench sim: chamber 15020, table 15021, gyro 15022
     baudrate: int = 9600
     profile: str = "adam_6018"            # shipped profile name or YAML path
@@ -53,18 +67,13 @@ class LoggerSettings(ModbusSettings):
 
     @model_validator(mode="after")
     def _consistent(self) -> "LoggerSettings":
+        if (problem := wiring_problem(self.channels)) is not None:
+            raise ValueError(problem)
         inputs = load_logger_profile(self.profile).channels
-        names, wired = set(), set()
         for channel in self.channels:
-            if channel.name in names:
-                raise ValueError(f"channel name {channel.name!r} given twice")
-            if channel.input in wired:
-                raise ValueError(f"input {channel.input} wired to two channels")
             if channel.input >= inputs:
                 raise ValueError(f"channel {channel.name!r}: input {channel.input} does not exist "
                                  f"(profile {self.profile} has inputs 0 ... {inputs - 1})")
-            names.add(channel.name)
-            wired.add(channel.input)
         return self
 
 
@@ -79,7 +88,13 @@ class ChannelReading:
     name: str
     temperature_c: float | None   # degC; None unless state is OK
     state: SensorState
-    status_code: int              # raw status word
+    status_code: int              # raw status word (a SCPI DAQ has none: 0)
+    reply: str | None = None      # a SCPI DAQ's reading as it sent it (its evidence of a burnout)
+
+    @property
+    def evidence(self) -> str:
+        """What the instrument said, for a hold or `bench check`: the status word or the reading."""
+        return f"status {self.status_code:#06x}" if self.reply is None else f"reads {self.reply}"
 
 
 @dataclass(frozen=True)

@@ -98,6 +98,6 @@ def _logger_readings(logger) -> None:
     for reading in logger.read().channels:
         place = places[reading.name]
         value = (f"{reading.temperature_c:7.1f} degC" if reading.temperature_c is not None
-                 else f"{reading.state.value.upper()} (status {reading.status_code:#06x})")
+                 else f"{reading.state.value.upper()} ({reading.evidence})")
         print(f"  logger   {reading.name:14s} {value}  input {place.input}, {place.sensor}, "
               f"{place.location or 'location not given'}")

@@ -117,7 +117,7 @@ class LoggerSensorBroken(Hold):
     def tripped(self, live):
         if live.logger is None or not (broken := live.logger.broken()):
             return None
-        return "logger sensor " + ", ".join(f"{c.name} reads {c.state.value} (status {c.status_code:#06x})"
+        return "logger sensor " + ", ".join(f"{c.name} reads {c.state.value} ({c.evidence})"
                                             for c in broken)
 
 
