@@ -34,6 +34,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from bench.config import load_bench_config
     from drivers.clock import BenchClock
+    from drivers.logger_scpi import ScpiDaqSettings
     from drivers.sim.simulated_bench import SimulatedBench
     from drivers.sim.world_params import load_world_params
 
@@ -57,8 +58,9 @@ def run(args) -> int:
                                table_dialect=cfg.table.dialect, gyro_layout=cfg.gyro.layout, ports=ports,
                                gyro_over_serial=args.gyro_link == "can",
                                gyro_rs422=args.gyro_link == "rs422",
-                               logger_profile=cfg.logger.profile if cfg.logger is not None else None,
-                               logger_port=cfg.logger.port if cfg.logger is not None else 0)
+                               logger_profile=getattr(cfg.logger, "profile", None),
+                               logger_port=_logger_port(cfg.logger),
+                               logger_scpi=isinstance(cfg.logger, ScpiDaqSettings))
     except ValueError as exc:   # a dialect or layout plugin the twin cannot simulate
         print(f"{loaded.path}: simulator: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
@@ -73,7 +75,10 @@ def run(args) -> int:
     print(f"table    ASCII lines  {ends.table_url}  ({cfg.table.dialect} dialect; VISA {ends.table_visa})")
     framing = "CAN (python-can serial framing)" if args.gyro_link == "can" else "RS-422-style frames"
     print(f"gyro     {framing}  {ends.gyro_channel}  serial {sim_cfg.gyro_serial}")
-    if ends.logger_port is not None:
+    if ends.logger_visa is not None:
+        print(f"logger   SCPI lines   {ends.logger_visa}  (DAQ with a 20-channel card, "
+              f"{len(bench.world.logger.params.spots)} spots on channels 101 ...)")
+    elif ends.logger_port is not None:
         print(f"logger   Modbus TCP   127.0.0.1:{ends.logger_port}  ({cfg.logger.profile} register map, "
               f"{len(bench.world.logger.params.spots)} spots)")
     print(f"speed {args.speed:g}x; Ctrl-C to stop", flush=True)
@@ -95,6 +100,17 @@ def serve(bench, stop: threading.Event) -> int:
         bench.stop()
     print("simulated bench stopped")
     return ExitCode.OK if death is None else ExitCode.ERROR
+
+
+def _logger_port(logger) -> int:
+    """The port the twin's logger serves on: the Modbus module's `port`, or the port of the SCPI
+    DAQ's socket resource (TCPIP::127.0.0.1::15024::SOCKET); 0 without a logger."""
+    if logger is None:
+        return 0
+    if hasattr(logger, "port"):
+        return logger.port
+    parts = logger.resource.split("::")
+    return int(parts[2]) if len(parts) == 4 and parts[2].isdigit() else 15024
 
 
 def _port_of(url: str, default: int) -> int:

@@ -21,6 +21,7 @@ from drivers.errors import InstrumentError, InstrumentUnreachable
 from drivers.gyro import open_gyro
 from drivers.identity import InstrumentIdentity
 from drivers.logger import LoggerDriver
+from drivers.logger_scpi import ScpiDaqDriver, ScpiDaqSettings
 from drivers.table import TableDriver
 from drivers.visa_link import is_visa_resource
 
@@ -31,6 +32,13 @@ def twin_seed(seed: int, run: str) -> int:
     """The twin's seed for one run: the config's seed mixed with the run's name, so two runs (a
     calibration and its verification) see two switch-ons and two noise records, reproducibly."""
     return int(zlib.crc32(f"{seed}:{run}".encode()))
+
+
+def open_logger(settings) -> LoggerDriver | ScpiDaqDriver | None:
+    """The driver of the logger kind the bench config names (None: the bench has no logger)."""
+    if settings is None:
+        return None
+    return ScpiDaqDriver(settings) if isinstance(settings, ScpiDaqSettings) else LoggerDriver(settings)
 
 
 class BenchSession:
@@ -46,7 +54,7 @@ class BenchSession:
         self.identities: dict[str, InstrumentIdentity] = {}
         self.failures: dict[str, InstrumentError] = {}
         self.chamber = self.table = self.gyro = None
-        self.logger: LoggerDriver | None = None   # the bench config has no logger section: none
+        self.logger: LoggerDriver | ScpiDaqDriver | None = None   # the bench config has no logger section: none
 
     def _clock(self) -> BenchClock:
         """The twin's time continues from the run's end; wall time may not go back behind it either."""
@@ -90,7 +98,7 @@ class BenchSession:
             self.chamber = ChamberDriver(chamber_cfg)
             self.table = TableDriver(table_cfg, self.clock)
             self.gyro = open_gyro(gyro_cfg, self.clock)
-            self.logger = LoggerDriver(logger_cfg) if logger_cfg is not None else None
+            self.logger = open_logger(logger_cfg)
             drivers = (("chamber", self.chamber), ("table", self.table), ("gyro", self.gyro), ("logger", self.logger))
             for name, driver in ((name, driver) for name, driver in drivers if driver is not None):
                 try:
@@ -123,7 +131,8 @@ class BenchSession:
                 latitude_deg=cfg.site.latitude_deg, fixture_tilt_deg=cfg.site.fixture_tilt_deg,
                 chamber_profile=chamber_cfg.profile, table_dialect=table_cfg.dialect, gyro_layout=gyro_cfg.layout,
                 gyro_rs422=gyro_cfg.interface == "rs422",   # the twin speaks the link the config asks for
-                logger_profile=None if logger_cfg is None else logger_cfg.profile)
+                logger_profile=getattr(logger_cfg, "profile", None),
+                logger_scpi=isinstance(logger_cfg, ScpiDaqSettings))
         except ValueError as exc:   # a dialect or layout plugin the twin cannot simulate
             raise InputError(f"{self.loaded.path}: simulator: {exc}") from None
         if self.resume.twin is not None:
@@ -143,8 +152,17 @@ class BenchSession:
                 # the simulated unit's own scale factor: one source for what the twin emits and what is recorded
                 gyro_cfg.model_copy(update={"interface": ends.gyro_interface, "channel": ends.gyro_channel,
                                             "pulse_weight_arcsec": world.gyro.pulse_weight_arcsec}),
-                None if logger_cfg is None else logger_cfg.model_copy(
-                    update={"transport": "tcp", "host": "127.0.0.1", "port": ends.logger_port}))
+                self._twin_logger(logger_cfg, ends))
+
+    @staticmethod
+    def _twin_logger(logger_cfg, ends):
+        """The logger's settings pointed at the twin's: the Modbus module's TCP port, or the SCPI
+        DAQ's raw socket through pyvisa-py."""
+        if logger_cfg is None:
+            return None
+        if isinstance(logger_cfg, ScpiDaqSettings):
+            return logger_cfg.model_copy(update={"resource": ends.logger_visa, "visa_library": "@py"})
+        return logger_cfg.model_copy(update={"transport": "tcp", "host": "127.0.0.1", "port": ends.logger_port})
 
     def close(self) -> None:
         for driver in (self.logger, self.gyro, self.table, self.chamber):

@@ -31,12 +31,10 @@ class LoggerServer(ModbusDeviceServer):
         if name == "identity.firmware":
             return SIM_FIRMWARE
         kind, _, number = name.partition(".")
-        channel = int(number)
-        wired = channel < len(self.world.logger.params.spots)
-        open_circuit = not wired or channel in self.world.faults.logger_burnout
+        value = self.world.logger_input_c(int(number), int(number))   # spot k on input k
         if kind == "status":
-            return self.profile.status.burnout_mask if open_circuit else 0
-        return OPEN_CIRCUIT_C if open_circuit else float(self.world.logger_readings()[channel])
+            return self.profile.status.burnout_mask if value is None else 0
+        return OPEN_CIRCUIT_C if value is None else value
 
     def _drop_reply(self) -> bool:
         return self.world.faults.logger_silent or super()._drop_reply()

@@ -20,6 +20,7 @@ from drivers.gyro_link import RS422
 from drivers.gyro_link import gyro_layout as frame_layout
 from drivers.sim.chamber_physics import ChamberPhysics
 from drivers.sim.chamber_server import ChamberServer
+from drivers.sim.daq_server import DaqServer
 from drivers.sim.gyro_physics import GyroPhysics
 from drivers.sim.gyro_server import GyroServer
 from drivers.sim.logger_server import LoggerServer
@@ -40,7 +41,8 @@ class Endpoints:
     table_visa: str      # the same controller as a VISA resource (pyvisa-py's raw socket)
     gyro_interface: str
     gyro_channel: str
-    logger_port: int | None = None   # the temperature logger's Modbus port (None: the bench has none)
+    logger_port: int | None = None   # the temperature logger's port (None: the bench has none)
+    logger_visa: str | None = None   # the same as a VISA resource, when the logger is the SCPI DAQ
 
 
 class SimulatedBench:
@@ -49,17 +51,18 @@ class SimulatedBench:
                  chamber_profile: str = "watlow_f4t", host: str = "127.0.0.1",
                  ports: tuple[int, int, int] = (0, 0, 0), gyro_over_serial: bool = False,
                  gyro_rs422: bool = False, table_dialect: str = "acutrol", gyro_layout: str = "rl16",
-                 logger_profile: str | None = None, logger_port: int = 0):
+                 logger_profile: str | None = None, logger_port: int = 0, logger_scpi: bool = False):
         """`table_dialect` and `gyro_layout`: what the bench config's table and gyro speak (the table
         controller of each shipped dialect is simulated; a layout must be installed). `logger_profile`:
-        the temperature logger's register map when the bench has one (its spots: params.logger)."""
+        the temperature logger's register map when the bench has a Modbus one; `logger_scpi`: the bench
+        has the SCPI DAQ instead (either reads the spots of params.logger)."""
         layout = frame_layout(gyro_layout)
         self.world = World(
             clock,
             chamber=ChamberPhysics(params.chamber, seed=seed),
             table=TableMotion(params.table_outer, params.table_inner),
             gyro=GyroPhysics(params.gyro, seed=seed, serial=gyro_serial, sample_rate_hz=sample_rate_hz),
-            logger=None if logger_profile is None else LoggerSpots(params.logger, seed=seed + 1),
+            logger=LoggerSpots(params.logger, seed=seed + 1) if logger_profile or logger_scpi else None,
             latitude_deg=latitude_deg, fixture_tilt_deg=fixture_tilt_deg, alignment=params.table_alignment)
         self.watch = Watch(on_death=self._died)
         self._stopping = threading.Lock()
@@ -71,8 +74,12 @@ class SimulatedBench:
         else:
             self.gyro = GyroServer(self.world, interface="virtual", channel=f"gyrobench-sim-{next(_channels)}",
                                    layout=layout, watch=self.watch)
-        self.logger = None if logger_profile is None else LoggerServer(
-            self.world, logger_profile, host=host, port=logger_port, watch=self.watch)
+        if logger_scpi:
+            self.logger = DaqServer(self.world, host=host, port=logger_port, watch=self.watch)
+        elif logger_profile is not None:
+            self.logger = LoggerServer(self.world, logger_profile, host=host, port=logger_port, watch=self.watch)
+        else:
+            self.logger = None
         self._host = host
 
     @property
@@ -124,7 +131,8 @@ class SimulatedBench:
         return Endpoints(chamber_port=self.chamber.port, table_url=f"socket://{self._host}:{self.table.port}",
                          table_visa=f"TCPIP::{self._host}::{self.table.port}::SOCKET",
                          gyro_interface=gyro[0], gyro_channel=gyro[1],
-                         logger_port=None if self.logger is None else self.logger.port)
+                         logger_port=None if self.logger is None else self.logger.port,
+                         logger_visa=self.logger.visa_resource if isinstance(self.logger, DaqServer) else None)
 
     def stop(self) -> None:
         with self._stopping:   # a dead front end's stop and the owner's may overlap

@@ -67,6 +67,14 @@ class World:
             nodes = np.array([air_c, air_c, air_c, 0.0, 0.0])
         return self.logger.read(self._t, nodes)
 
+    def logger_input_c(self, spot: int, wired_as: int) -> float | None:
+        """Spot `spot`'s reading (degC) on the logger input the bench config calls `wired_as`, for
+        either logger kind's front end; None for an open circuit: no sensor at that spot, or
+        `faults.logger_burnout` names the input (callers hold `lock`; after `sync`)."""
+        if not 0 <= spot < len(self.logger.params.spots) or wired_as in self.faults.logger_burnout:
+            return None
+        return float(self.logger_readings()[spot])
+
     def snapshot(self) -> dict:
         """The whole physical state at the clock's now, as JSON values (generators included)."""
         with self.lock:
