@@ -23,7 +23,8 @@ SHIPPED = {  # repo file -> where the wheel carries it
     **{f"config/{n}": f"bench/shipped_config/{n}" for n in ("bench.yaml", "bench_loopback.yaml", "nightly.yaml",
                                                           "world_sim.yaml", "foxglove_layout.json",
                                                           "bench_revised.yaml", "world_sim_revised.yaml",
-                                                          "bench_logger.yaml", "world_sim_placement.yaml")},
+                                                          "bench_logger.yaml", "world_sim_placement.yaml",
+                                                          "bench_daq.yaml")},
     "config/unit_types.yaml": "reports/shipped_config/unit_types.yaml",
     **{f"config/chamber_profiles/{p.name}": f"drivers/shipped_profiles/{p.name}"
        for p in (REPO / "config/chamber_profiles").glob("*.yaml")},

@@ -13,7 +13,7 @@ from bench.yamlfile import InputError
 from drivers.shipped import chamber_profile_dir
 from reports.shipped import unit_types_file
 
-STATION_FILES = ["config/bench.yaml", "config/bench_logger.yaml", "config/bench_loopback.yaml",
+STATION_FILES = ["config/bench.yaml", "config/bench_daq.yaml", "config/bench_logger.yaml", "config/bench_loopback.yaml",
                  "config/bench_revised.yaml", "config/foxglove_layout.json", "config/nightly.yaml",
                  "config/unit_types.yaml", "config/world_sim.yaml", "config/world_sim_placement.yaml",
                  "config/world_sim_revised.yaml", "procedures/design_revision.yaml",

@@ -21,7 +21,7 @@ class Faults:
     gyro_drop_next: int = 0            # the next N gyro rate frames are not sent (counter gap)
     gyro_corrupt_next: int = 0         # the next N gyro rate frames go out with a bad checksum
     gyro_silent: bool = False          # the gyro sends nothing while set
-    logger_burnout: tuple[int, ...] = ()  # logger inputs whose thermocouple is open (burnout) now
+    logger_burnout: tuple[int, ...] = ()  # logger inputs (as the config numbers them) whose sensor is open now
     logger_silent: bool = False        # the logger answers no request while set (its link is lost)
     crash: str = ""                    # "chamber", "table", "gyro" or "logger": its front end raises at its next
                                        # request or round, as a bug in the twin would (drivers.sim.watch)
