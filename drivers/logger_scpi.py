@@ -84,6 +84,7 @@ class ScpiDaqSettings(BaseModel):
     resource: str = Field(description="VISA resource, e.g. TCPIP::192.168.1.20::5025::SOCKET or GPIB0::9::INSTR")
     visa_library: str = "@py"            # "@py" (pyvisa-py), "" (NI-VISA), "file.yaml@sim" (pyvisa-sim)
     timeout_s: float = Field(2.0, gt=0)  # wall s per exchange: a scan of 20 thermocouples takes ~0.5 s
+    baudrate: int = Field(9600, gt=0)    # an ASRL resource only (a mainframe's RS-232 port): set the DAQ's
     channels: tuple[DaqChannel, ...] = Field(min_length=1)
 
     @field_validator("resource")
@@ -119,7 +120,7 @@ class ScpiDaqDriver:
         self._scanned = sorted(settings.channels, key=lambda c: c.input)   # READ? answers in this order
         self._lock = threading.RLock()   # one exchange and its error-queue drain at a time
         self._link = LineLink(INSTRUMENT, settings.resource, visa_library=settings.visa_library,
-                              timeout_s=settings.timeout_s, baudrate=9600, terminator=TERMINATOR,
+                              timeout_s=settings.timeout_s, baudrate=settings.baudrate, terminator=TERMINATOR,
                               on_open=self._configure)
 
     def connect(self) -> None:

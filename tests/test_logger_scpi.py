@@ -180,6 +180,19 @@ def test_a_burnout_on_the_scpi_daq_holds_the_run_naming_the_overload_until_the_s
     assert "burnout" in states and states[-1] == "ok"
 
 
+def test_a_silent_scpi_daq_holds_the_run_on_its_link_until_it_answers_again(tmp_path):
+    run = make_run(tmp_path, records(60), logger=SCPI_LOGGER)       # 1.8 wall s
+    try:
+        run.during_step(RECORD_STEP, fault_for("logger_silent", True, False, wall_s=1.0))
+        outcome = run.runner.start()
+        recording = run.recording()
+    finally:
+        run.close()
+    assert outcome.status == "completed", outcome.message
+    assert [(e["kind"], e["label"]) for e in events(recording) if e["kind"] in ("hold", "resume")] == [
+        ("hold", "link"), ("resume", "link")]
+
+
 def shipped_daq_bench(folder: Path, **changes) -> Path:
     """config/bench_daq.yaml with its files found from `folder` (runs go there) and `changes`."""
     data = yaml.safe_load((REPO / "config" / "bench_daq.yaml").read_text())
