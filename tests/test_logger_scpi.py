@@ -12,6 +12,7 @@ import yaml
 from bench.commands import invoke
 from bench.config import load_bench_config
 from bench.yamlfile import InputError
+from drivers.clock import BenchClock
 from drivers.errors import InstrumentError, InstrumentTimeout
 from drivers.logger import SensorState
 from drivers.logger_scpi import ScpiDaqDriver, ScpiDaqSettings, channel_list, channel_state
@@ -19,7 +20,9 @@ from drivers.sim.daq_server import DaqServer
 from drivers.sim.gyro_physics import GyroParams, GyroPhysics
 from drivers.sim.logger_spots import LoggerParams, LoggerSpots
 from drivers.sim.offline import SteppedClock
+from drivers.sim.simulated_bench import SimulatedBench
 from drivers.sim.world import World
+from drivers.sim.world_params import WorldParams
 from tests.conftest import REPO, UNIT, events, read_recording, run_dirs
 from tests.support.bench_runs import RECORD_STEP, fault_for
 from tests.support.transcript import Transcript
@@ -150,6 +153,16 @@ def test_a_silent_twin_daq_is_a_timeout_and_answers_again_after(twin_daq):
         assert len(logger.read().channels) == 3   # the link is reopened and the scan configured again
 
 
+def test_a_crash_of_the_twin_daqs_firmware_is_its_death_named_logger(twin_daq):
+    world, server = twin_daq
+    with daq(server.visa_resource, timeout_s=0.3) as logger:
+        world.faults.crash = "logger"
+        with pytest.raises(InstrumentError):
+            logger.read()
+    death = server.watch.wait(2.0)
+    assert death is not None and death.instrument == "logger" and "Faults.crash" in str(death)
+
+
 def test_the_twin_refuses_a_channel_its_card_does_not_have_in_its_error_queue(twin_daq):
     _, server = twin_daq
     assert server.firmware.handle("ROUT:SCAN (@101:121)") is None
@@ -222,6 +235,37 @@ def test_bench_check_on_the_shipped_daq_bench_lists_every_channel_with_its_daq_c
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  logger")]
     assert "GYROBENCH DAQ970-TWIN s/n SIM-DAQ-0001 fw 1.0.0 via TCPIP::127.0.0.1::" in lines[0]
     assert len(lines) == 9 and "degC  input 101, thermocouple_t, discharge anode region" in lines[1]
+
+
+REAL_BENCH = """\
+station: daq-{name}
+chamber: {{transport: tcp, host: 127.0.0.1, port: {chamber_port}, profile: watlow_f4t}}
+table: {{url: "{table}"}}
+gyro: {{interface: serial, channel: "{gyro}"}}
+logger:
+  kind: scpi_daq
+  resource: "{daq}"
+  visa_library: "{library}"
+  channels:
+    - {{name: anode, input: 101, location: discharge anode region}}
+    - {{name: cathode, input: 102, location: far side}}
+    - {{name: block_centre, input: 103, sensor: pt100}}
+"""
+
+
+def test_bench_check_on_a_bench_with_a_pyvisa_sim_daq_says_burnout_with_the_reading(tmp_path, capsys):
+    twin = SimulatedBench(WorldParams(), BenchClock(), seed=5, gyro_serial=UNIT, sample_rate_hz=10.0,
+                          latitude_deg=50.45, fixture_tilt_deg=55.0, gyro_over_serial=True)
+    with twin:
+        ends = twin.endpoints
+        config = tmp_path / "bench.yaml"
+        config.write_text(REAL_BENCH.format(name=tmp_path.name, chamber_port=ends.chamber_port, table=ends.table_url,
+                                            gyro=ends.gyro_channel, daq=LAN, library=SIM_LIBRARY))
+        assert invoke("check", ["--config", str(config), "--seconds", "0.2"]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  logger")]
+    assert f"Keysight Technologies DAQ970A s/n MY58004321 fw A.03.01-01.00-03.01-00.02-01.01 via {LAN}" in lines[0]
+    assert "cathode        BURNOUT (reads +9.900000E+37)  input 102" in lines[2]
+    assert "anode             21.3 degC  input 101" in lines[1]
 
 
 # --- bad config -----------------------------------------------------------------------------
