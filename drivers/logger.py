@@ -94,7 +94,7 @@ class ChannelReading:
     @property
     def evidence(self) -> str:
         """What the instrument said, for a hold or `bench check`: the status word or the reading."""
-        return f"status {self.status_code:#06x}" if self.reply is None else f"reads {self.reply}"
+        return f"status {self.status_code:#06x}" if self.reply is None else f"reading {self.reply}"
 
 
 @dataclass(frozen=True)

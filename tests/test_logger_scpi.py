@@ -68,7 +68,7 @@ def test_on_connect_the_driver_configures_each_sensor_type_the_tc_check_and_the_
         reading = logger.read()
     assert reading.temperatures() == {"anode": 21.345, "cathode": None, "block_centre": 20.87}
     (broken,) = reading.broken()
-    assert (broken.name, broken.state, broken.evidence) == ("cathode", SensorState.BURNOUT, "reads +9.900000E+37")
+    assert (broken.name, broken.state, broken.evidence) == ("cathode", SensorState.BURNOUT, "reading +9.900000E+37")
 
 
 def test_an_error_the_daq_queued_after_a_query_is_raised_with_its_words():
@@ -140,7 +140,7 @@ def test_a_burnout_on_the_twin_reads_the_overload_and_is_reported_as_burnout(twi
     with daq(server.visa_resource) as logger:
         reading = logger.read()
     assert reading.temperatures()["cathode"] is None and reading.temperatures()["anode"] is not None
-    assert [c.evidence for c in reading.broken()] == ["reads +9.900000E+37"]
+    assert [c.evidence for c in reading.broken()] == ["reading +9.900000E+37"]
 
 
 def test_a_silent_twin_daq_is_a_timeout_and_answers_again_after(twin_daq):
@@ -188,7 +188,7 @@ def test_a_burnout_on_the_scpi_daq_holds_the_run_naming_the_overload_until_the_s
     assert outcome.status == "completed", outcome.message
     holds = events(recording, "hold")
     assert [h["label"] for h in holds] == ["logger_sensor"]
-    assert "housing_top reads burnout (reads +9.900000E+37)" in holds[0]["detail"]
+    assert "housing_top reads burnout (reading +9.900000E+37)" in holds[0]["detail"]
     states = [m["state"]["housing_top"] for m in recording["messages"]["/logger/temperatures"]]
     assert "burnout" in states and states[-1] == "ok"
 
@@ -264,7 +264,7 @@ def test_bench_check_on_a_bench_with_a_pyvisa_sim_daq_says_burnout_with_the_read
         assert invoke("check", ["--config", str(config), "--seconds", "0.2"]) == 0
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("  logger")]
     assert f"Keysight Technologies DAQ970A s/n MY58004321 fw A.03.01-01.00-03.01-00.02-01.01 via {LAN}" in lines[0]
-    assert "cathode        BURNOUT (reads +9.900000E+37)  input 102" in lines[2]
+    assert "cathode        BURNOUT (reading +9.900000E+37)  input 102" in lines[2]
     assert "anode             21.3 degC  input 101" in lines[1]
 
 
