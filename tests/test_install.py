@@ -24,7 +24,7 @@ SHIPPED = {  # repo file -> where the wheel carries it
                                                           "world_sim.yaml", "foxglove_layout.json",
                                                           "bench_revised.yaml", "world_sim_revised.yaml",
                                                           "bench_logger.yaml", "world_sim_placement.yaml",
-                                                          "bench_daq.yaml")},
+                                                          "bench_daq.yaml", "nightly_datasheet.yaml")},
     "config/unit_types.yaml": "reports/shipped_config/unit_types.yaml",
     **{f"config/chamber_profiles/{p.name}": f"drivers/shipped_profiles/{p.name}"
        for p in (REPO / "config/chamber_profiles").glob("*.yaml")},

@@ -15,11 +15,14 @@ from reports.shipped import unit_types_file
 
 STATION_FILES = ["config/bench.yaml", "config/bench_daq.yaml", "config/bench_logger.yaml", "config/bench_loopback.yaml",
                  "config/bench_revised.yaml", "config/foxglove_layout.json", "config/nightly.yaml",
-                 "config/unit_types.yaml", "config/world_sim.yaml", "config/world_sim_placement.yaml",
+                 "config/nightly_datasheet.yaml", "config/unit_types.yaml", "config/world_sim.yaml",
+                 "config/world_sim_placement.yaml",
                  "config/world_sim_revised.yaml", "procedures/design_revision.yaml",
                  "procedures/nightly_calibration.yaml", "procedures/orientation_4x4.yaml",
-                 "procedures/sensor_placement.yaml", "procedures/short_sweep.yaml", "procedures/static_warmup.yaml",
-                 "procedures/thermal_sweep.yaml"]
+                 "procedures/scale_factor.yaml", "procedures/sensor_placement.yaml", "procedures/short_sweep.yaml",
+                 "procedures/static_warmup.yaml", "procedures/thermal_profile_fast.yaml",
+                 "procedures/thermal_profile_medium.yaml", "procedures/thermal_profile_slow.yaml",
+                 "procedures/thermal_sweep.yaml", "procedures/turn_on_repeatability.yaml"]
 
 
 @pytest.fixture
