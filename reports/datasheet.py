@@ -68,10 +68,17 @@ _WORST_FIRST = (Verdict.INCOMPLETE, Verdict.FAIL, Verdict.CONDITIONAL_FAIL, Verd
 
 
 def value_text(p: Parameter) -> str:
-    return f"< {p.value:.4g}" if p.upper_bound else f"{p.value:.4g}"
+    """The value to the decimal place of its U's second significant digit (GUM 7.2.6), an upper
+    bound as `< bound`."""
+    if p.upper_bound:
+        return f"< {p.value:.3g}"
+    if not (math.isfinite(p.u_k2) and p.u_k2 > 0):
+        return f"{p.value:.6g}"
+    decimals = min(12, max(0, 1 - math.floor(math.log10(p.u_k2))))
+    return f"{p.value:.{decimals}f}"
 
 
 def u_text(p: Parameter) -> str:
     if p.upper_bound:
         return "upper bound"
-    return "not evaluated" if math.isnan(p.u_k2) else f"{p.u_k2:.3g}"
+    return "n/a" if math.isnan(p.u_k2) else f"{p.u_k2:.2g}"

@@ -125,9 +125,9 @@ def datasheet(doc: Document, c: ReportContent) -> None:
              f"{r.parameter.procedure}: {', '.join(r.parameter.runs)}"] for r in sheet.rows]
     colors = {n: VERDICT_COLORS[r.conformity] for n, r in enumerate(sheet.rows)
               if r.conformity is not None and r.conformity != Verdict.PASS}
-    doc.table([Column("parameter", 0.2), Column("value", 0.07, "right"), Column("U (k=2)", 0.07, "right"),
-               Column("spec limit", 0.08), Column("conformity", 0.1), Column("method", 0.3),
-               Column("procedure: run", 0.18)], rows, colors=colors, size=6)
+    doc.table([Column("parameter", 0.2), Column("value", 0.1, "right"), Column("U (k=2)", 0.08, "right"),
+               Column("spec limit", 0.07), Column("conformity", 0.1), Column("method", 0.28),
+               Column("procedure: run", 0.17)], rows, colors=colors, size=6)
     for note in sheet.notes:
         doc.paragraph(f"Not measured: {note}", size=7.5, color=VERDICT_COLORS["INCOMPLETE"])
     doc.paragraph("The data sheet characterizes the unit; the verdict above is the specification's requirements "

@@ -87,3 +87,15 @@ def test_an_upper_bound_conforms_to_an_upper_limit_above_it_and_is_incomplete_ot
     assert conformity(bound, DataSheetLimit(min=0.001), "guarded") == Verdict.INCOMPLETE
     back = Parameter.from_dict(bound.as_dict())
     assert back.upper_bound and math.isnan(back.u_k2) and back.value == bound.value
+
+
+@pytest.mark.parametrize("value, u, shown, u_shown", [
+    (0.99999998, 8.02e-8, "0.999999980", "8e-08"),
+    (0.000452, 0.0802, "0.000", "0.08"),
+    (0.2872, 0.0364, "0.287", "0.036"),
+    (0.003183, 0.000252, "0.00318", "0.00025"),
+    (300.0, math.nan, "300", "n/a"),
+])
+def test_a_value_is_printed_to_the_decimal_of_its_uncertaintys_second_digit(value, u, shown, u_shown):
+    from reports.datasheet import u_text, value_text
+    assert (value_text(parameter(value, u=u)), u_text(parameter(value, u=u))) == (shown, u_shown)

@@ -5,8 +5,9 @@ procedures/thermal_sweep.yaml for unit RL16-0042 (unattended), then, each after 
 procedures/short_sweep.yaml and procedures/orientation_4x4.yaml; fits the compensation on the
 sweep alone and validates it on the short sweep, a profile it was not fitted on (`bench fit SWEEP
 --validate SHORT`: the validated residual with its U); the unit is judged on the two verification
-runs (`bench report`); the fitted sweep is shown in the report but never judged. Runs go to the
-station folder's runs/ (see `bench --help`).
+runs (`bench report`); the fitted sweep is shown in the report but never judged. Last,
+procedures/scale_factor.yaml on the rate table: with the 4+4's noise model it fills the report's data
+sheet (IEEE Std 647). Runs go to the station folder's runs/ (see `bench --help`).
 Prints where everything is.
 
 `bench demo --revision`: PAPER.md's experiment 3 instead: procedures/design_revision.yaml on the
@@ -29,7 +30,7 @@ from bench.commands.run import positive_float
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("demo", help="calibration sweep, fit, then verification sweep + 4+4 run, PDF report",
+    p = sub.add_parser("demo", help="calibration sweep, verification runs, scale factor, fit, PDF report",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--unit", default="RL16-0042", help="unit serial (the simulated gyro reports RL16-0042)")
     p.add_argument("--runs-dir", type=Path, help="where run folders go (default: the bench config's, the "
@@ -85,7 +86,7 @@ def run(args) -> int:
     if args.placement:
         return placement(args, loaded, record, t0)
     folders = []
-    for name in CALIBRATION + VERIFICATION:
+    for name in CALIBRATION + VERIFICATION + CHARACTERIZATION:
         outcome = record(name)
         if outcome.status != RunStatus.COMPLETED:
             return outcome.exit_code
@@ -163,6 +164,7 @@ LOGGER_BENCH = "bench_logger.yaml"     # beside the bench config, else the shipp
 PLACEMENT_RUNS = 3                     # leave-one-run-out validates each choice on two others' fit
 CALIBRATION = ("thermal_sweep",)                  # fitted
 VERIFICATION = ("short_sweep", "orientation_4x4")  # judged, each from its own switch-on
+CHARACTERIZATION = ("scale_factor",)              # the data sheet's (with the 4+4's noise model)
 
 
 def calibration_path(folders: list[Path]) -> Path:
