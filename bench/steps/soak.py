@@ -9,6 +9,28 @@ from bench.steps.base import MAX_STEP_MIN, StepKind, StepParams
 AIR_LAG_S = 15 * 60   # bench s the air typically lags behind the end of a ramp (for the estimate)
 
 
+HOUSING_RATE_WINDOW_S = 300.0   # bench s the housing's rate is read over: 0.01 degC resolution is 0.002 degC/min
+
+
+class HousingRate:
+    """The housing temperature's rate of change, degC/min, over the last HOUSING_RATE_WINDOW_S: from
+    two consecutive readings a sensor of 0.01 degC resolution steps 0.6 degC/min, so a limit like
+    0.01 degC/min would never pass. None until the window is covered."""
+
+    def __init__(self) -> None:
+        self._readings: list[tuple[float, float]] = []   # (bench s, degC), oldest first
+
+    def add(self, t_s: float, housing_c: float | None) -> float | None:
+        if housing_c is not None and (not self._readings or t_s > self._readings[-1][0]):
+            self._readings.append((t_s, housing_c))
+        while len(self._readings) > 1 and self._readings[1][0] <= self._readings[-1][0] - HOUSING_RATE_WINDOW_S:
+            self._readings.pop(0)
+        if not self._readings or self._readings[-1][0] - self._readings[0][0] < HOUSING_RATE_WINDOW_S:
+            return None
+        (t0, c0), (t1, c1) = self._readings[0], self._readings[-1]
+        return abs(c1 - c0) / (t1 - t0) * 60.0
+
+
 class SoakParams(StepParams):
     """Wait until the chamber air is within tolerance of its set point (and, if asked, the gyro housing
     changes slower than max_rate_c_per_min) for hold_min; fail after timeout_min."""
@@ -41,16 +63,14 @@ class Soak(StepKind):
         hold_s, timeout_s = p["hold_min"] * 60 * ctx.duration_scale, p["timeout_min"] * 60
         start = ctx.now()
         stable_since = None
-        last_housing = None
+        housing = HousingRate()
         while True:
             ctx.checkpoint()
             now, live = ctx.now(), ctx.live
             ok = live.chamber is not None and abs(live.chamber.air_c - setpoint) <= p["tolerance_c"]
-            if ok and p["housing_max_rate_c_per_min"] and live.temperatures is not None:
-                if last_housing is not None and now > last_housing[0]:
-                    rate = abs(live.temperatures.housing_c - last_housing[1]) / (now - last_housing[0]) * 60
-                    ok = rate <= p["housing_max_rate_c_per_min"]
-                last_housing = (now, live.temperatures.housing_c)
+            if p["housing_max_rate_c_per_min"]:
+                rate = housing.add(now, live.temperatures.housing_c if live.temperatures is not None else None)
+                ok = ok and rate is not None and rate <= p["housing_max_rate_c_per_min"]
             stable_since = (stable_since or now) if ok else None
             if stable_since is not None and now - stable_since >= hold_s:
                 break
