@@ -121,3 +121,28 @@ class LineLink:
                 link.close()
             except (serial.SerialException, OSError):
                 pass  # closing a broken link: nothing more to lose
+
+
+class LineInstrument:
+    """What a driver over one LineLink does the same whatever the instrument: open on connect (the
+    link's `on_open` then configures it), drop on close, and `with`. The driver sets `_link` and
+    `_lock` (the lock every exchange holds)."""
+
+    _link: LineLink
+
+    def connect(self) -> None:
+        with self._lock:
+            if not self._link.is_open:
+                self._link.open()
+
+    def close(self) -> None:
+        with self._lock:
+            self._link.drop()
+
+    def __enter__(self):
+        self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+

@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from drivers.errors import InstrumentError
 from drivers.identity import InstrumentIdentity
-from drivers.line_link import LineLink
+from drivers.line_link import LineInstrument, LineLink
 from drivers.logger import INSTRUMENT, ChannelReading, LoggerChannel, LoggerReading, SensorState, wiring_problem
 from drivers.visa_link import is_visa_resource
 
@@ -112,7 +112,7 @@ def channel_state(value: float) -> SensorState:
     return SensorState.OK
 
 
-class ScpiDaqDriver:
+class ScpiDaqDriver(LineInstrument):
     """One SCPI DAQ; safe to share between the poller and `bench check`."""
 
     def __init__(self, settings: ScpiDaqSettings):
@@ -122,22 +122,6 @@ class ScpiDaqDriver:
         self._link = LineLink(INSTRUMENT, settings.resource, visa_library=settings.visa_library,
                               timeout_s=settings.timeout_s, baudrate=settings.baudrate, terminator=TERMINATOR,
                               on_open=self._configure)
-
-    def connect(self) -> None:
-        with self._lock:
-            if not self._link.is_open:
-                self._link.open()
-
-    def close(self) -> None:
-        with self._lock:
-            self._link.drop()
-
-    def __enter__(self) -> "ScpiDaqDriver":
-        self.connect()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     def identity(self) -> InstrumentIdentity:
         reply = self._query("*IDN?")

@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from drivers.clock import BenchClock
 from drivers.errors import InstrumentError, InstrumentTimeout, LimitViolation
 from drivers.identity import InstrumentIdentity
-from drivers.line_link import LineLink
+from drivers.line_link import LineInstrument, LineLink
 from drivers.plugins import PluginError
 from drivers.table_dialect import Axis, AxisMode, AxisStatus, ReplyError, table_dialect
 
@@ -96,7 +96,7 @@ class TableReading:
     interlock_closed: bool
 
 
-class TableDriver:
+class TableDriver(LineInstrument):
     """Client of one two-axis table controller."""
 
     def __init__(self, settings: TableSettings, clock: BenchClock):
@@ -108,24 +108,6 @@ class TableDriver:
                               baudrate=s.baudrate, terminator=self._dialect.terminator, on_open=self._set_limits,
                               encode=self._dialect.encode, decode=self._dialect.decode)
         self._lock = threading.RLock()  # one exchange (and its error check) at a time
-
-    # --- link -----------------------------------------------------------------------------
-    def connect(self) -> None:
-        """Open the link and set the bench's acceleration limit on both axes."""
-        with self._lock:
-            if not self._link.is_open:
-                self._link.open()
-
-    def close(self) -> None:
-        with self._lock:
-            self._link.drop()
-
-    def __enter__(self) -> "TableDriver":
-        self.connect()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     # --- operations -----------------------------------------------------------------------
     def identity(self) -> InstrumentIdentity:
