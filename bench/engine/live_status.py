@@ -58,8 +58,12 @@ def _replace(path: Path, text: str) -> None:
     Not fsync'd (compensation.calibration.write_atomically is): a view rewritten five times a second
     must not load the disk the recording syncs to, and the next one replaces it anyway."""
     part = path.with_name(f".{path.name}.{os.getpid()}.part")
-    part.write_text(text)
-    os.replace(part, path)
+    try:
+        part.write_text(text)
+        os.replace(part, path)
+    except OSError:
+        part.unlink(missing_ok=True)   # a full disk: no torn .part left behind
+        raise
 
 
 def read_status(run_dir: Path) -> dict | None:
@@ -97,9 +101,14 @@ class StatusPublisher:
             self.ended("error", f"{type(exc).__name__}: {exc}")
 
     def ended(self, status: str, message: str) -> None:
+        """The last status; on a disk that refuses it (full, as the run that failed for it) the run's
+        own outcome and message still stand: the page is a view, said once in the log."""
         self._stop.set()
         self._thread.join(timeout=2)
-        self._publish(outcome={"status": str(status), "message": message, "wall": time.time()})
+        try:
+            self._publish(outcome={"status": str(status), "message": message, "wall": time.time()})
+        except OSError as exc:
+            log.warning("the status page cannot show the run's end: %s", exc)
 
     def _loop(self) -> None:
         while not self._stop.wait(PUBLISH_EVERY_S):
