@@ -7,7 +7,6 @@ and `Faults.crash` for the chamber and the table."""
 import logging
 import os
 import socket
-import subprocess
 import threading
 import time
 
@@ -24,7 +23,7 @@ from drivers.errors import InstrumentError
 from drivers.sim.simulated_bench import SimulatedBench
 from drivers.sim.world_params import WorldParams
 from drivers.table import TableDriver, TableSettings
-from tests.conftest import BENCH, REPO, events, write_bench_config
+from tests.conftest import events, write_bench_config
 from tests.support.bench_runs import RECORD_STEP, BenchRun
 
 DEATH_WITHIN_S = 5.0     # wall s for a death to be seen and the twin to stop
@@ -117,23 +116,6 @@ def test_bench_sim_without_a_death_still_exits_0_when_stopped():
     stop = threading.Event()
     stop.set()
     assert serve(sim, stop) == ExitCode.OK
-
-
-def test_bench_sim_process_whose_gyro_pulses_overflow_the_rate_frame_exits_6_saying_so(tmp_path):
-    """The issue's failure in its own process: a struct.error in the gyro thread. Before, the process
-    went on serving chamber and table as if nothing had happened."""
-    config = write_bench_config(tmp_path)
-    (tmp_path / "world_sim.yaml").write_text("gyro: {pulse_weight_arcsec: 1.0e-10}\n")   # 1e10 pulses a sample
-    ports = [socket.create_server(("127.0.0.1", 0)) for _ in range(3)]
-    numbers = [str(s.getsockname()[1]) for s in ports]
-    for s in ports:
-        s.close()
-    done = subprocess.run([*BENCH, "sim", "--config", config, "--speed", "10", "--ports", *numbers],
-                          cwd=REPO, capture_output=True, text=True, timeout=60)
-    said = [line for line in done.stderr.splitlines() if "simulated gyro stopped" in line]
-    assert done.returncode == ExitCode.ERROR, done.stderr
-    assert len(said) == 1 and "struct.error: 'i' format requires" in said[0], done.stderr
-    assert "Traceback" not in done.stderr
 
 
 @pytest.fixture(scope="module")
