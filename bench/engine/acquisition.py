@@ -27,6 +27,7 @@ log = logging.getLogger(__name__)
 
 DRAIN_WALL_S = 0.02      # wall s between gyro drains
 MIN_POLL_WALL_S = 0.05   # wall s, the fastest chamber/table polling
+FINAL_DRAIN_WALL_S = 1.0  # wall s the last drain waits for samples still on their way at the stop
 RETRY_FIRST_WALL_S = 0.1  # wall s before a lost link is tried again; doubles per failed try
 RETRY_MAX_WALL_S = 1.0    # wall s between tries at most: a link that is back is seen within a second
 POLLED = ("chamber", "table", "logger")   # the instruments whose links the polls prove good again
@@ -71,10 +72,24 @@ class Acquisition:
         self._thread.start()
 
     def stop(self) -> None:
+        stopped_s = self.session.clock.now()
         self._stop.set()
         self._thread.join(timeout=10)
         if not self.recorder.failed:
-            self._drain_gyro()  # what arrived meanwhile belongs to this segment
+            self._drain_until(stopped_s)
+
+    def _drain_until(self, t_s: float) -> None:
+        """What arrived meanwhile, and what is still on its way, belongs to this segment: drain until
+        the samples reach `t_s`, at most FINAL_DRAIN_WALL_S (a gyro off or silent has none coming).
+        One drain left the last bench seconds of a run unrecorded on an accelerated twin (seen: the
+        last 2 min dwell of a nightly at 2000x 107 s valid of the 108 its coverage needs)."""
+        deadline = time.monotonic() + FINAL_DRAIN_WALL_S
+        while True:
+            self._guard("gyro", self._drain_gyro)
+            reached = self.live.sample_t is not None and self.live.sample_t >= t_s - self.session.gyro.sample_interval_s
+            if reached or not self.live.gyro_powered or time.monotonic() > deadline:
+                return
+            time.sleep(DRAIN_WALL_S)
 
     def _loop(self) -> None:
         try:
