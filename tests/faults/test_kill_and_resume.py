@@ -75,8 +75,8 @@ KILLS = {"move": (MOVE_STEP, 0.02), "power_gyro": (3, 0.0), "set_temperature": (
          "record": (7, 0.0), "record_part_way": (7, 0.4), "wait": (11, 0.08)}
 PART_WAY = "record_part_way"
 FIXED_LENGTH = ("warmup_+20", "plateau_-20", "plateau_+40", "plateau_+20")   # record steps
-# The last record step ends the run: gyro samples still in flight then are not recorded, a few bench s
-# at 3000x (seen 1193 of 1200 rows)
+# The last record step ends the run: the last drain waits at most 1 wall s for the samples still in flight
+# (bench/engine/acquisition.py); before it waited, the last plateau read 1193-1197 of 1200 rows at 3000x
 RUN_END_SHORTFALL = 0.02
 # Step ends are load-dependent at 3000x (a wake-up 30 ms late is 90 bench s; a soak's stability is seen at
 # chamber polls, 150 bench s apart), in the uninterrupted run as in the resumed one: sample counts are
