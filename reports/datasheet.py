@@ -14,7 +14,7 @@ from compensation.characterize import characterize_each
 from compensation.datasheet import CharacterizedRun, Parameter
 from reports.runs import Run
 from reports.unit_types import DataSheetLimit, UnitType
-from reports.verdict import Verdict, judge
+from reports.verdict import UNIT_ORDER, Verdict, judge
 
 NOT_SPECIFIED = "reported, not specified"
 
@@ -28,6 +28,11 @@ class DataSheetRow:
     @property
     def conformity_text(self) -> str:
         return NOT_SPECIFIED if self.conformity is None else str(self.conformity)
+
+    def as_dict(self) -> dict:
+        """The row as the report's summary and `bench datasheet --json` write it."""
+        return {**self.parameter.as_dict(), "limit": self.limit.describe() if self.limit else None,
+                "conformity": self.conformity_text}
 
 
 @dataclass(frozen=True)
@@ -61,10 +66,8 @@ def conformity(p: Parameter, limit: DataSheetLimit | None, rule: str) -> Verdict
         sides.append(judge(p.value, p.u_k2, limit.max, rule))
     if limit.min is not None:   # value >= min is -value <= -min
         sides.append(judge(-p.value, p.u_k2, -limit.min, rule))
-    return next((v for v in _WORST_FIRST if v in sides), Verdict.PASS)
+    return next((v for v in UNIT_ORDER if v in sides), Verdict.PASS)
 
-
-_WORST_FIRST = (Verdict.INCOMPLETE, Verdict.FAIL, Verdict.CONDITIONAL_FAIL, Verdict.CONDITIONAL_PASS)
 
 
 def value_text(p: Parameter) -> str:

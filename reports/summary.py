@@ -25,8 +25,7 @@ def write_summary(outcome) -> Path:
                                 "expanded_uncertainty_dph": _finite(r.expanded_uncertainty),
                                 "false_accept_probability": _finite(r.false_accept_probability)}
                                for r in outcome.results],
-              "datasheet": [{**r.parameter.as_dict(), "limit": r.limit.describe() if r.limit else None,
-                             "conformity": r.conformity_text} for r in outcome.datasheet.rows],
+              "datasheet": [r.as_dict() for r in outcome.datasheet.rows],
               "datasheet_notes": list(outcome.datasheet.notes)}
     write_atomically(path, (json.dumps(record, indent=2) + "\n").encode())
     return path

@@ -45,8 +45,7 @@ def run(args) -> int:
         print(f"not measured: {note}", file=sys.stderr)
     if args.json is not None:
         record = {"serial": inputs.serial, "unit_type": inputs.unit_type.name,
-                  "parameters": [{**r.parameter.as_dict(), "limit": r.limit.describe() if r.limit else None,
-                                  "conformity": r.conformity_text} for r in sheet.rows],
+                  "parameters": [r.as_dict() for r in sheet.rows],
                   "notes": list(sheet.notes)}
         try:
             args.json.write_text(json.dumps(record, indent=2) + "\n")
