@@ -300,9 +300,17 @@ def test_loading_a_run_with_lost_frames_warns_about_them(frames_lost):
 # --- gyro silent ---------------------------------------------------------------------------------
 
 def test_a_gyro_that_falls_silent_holds_the_run_which_resumes_when_frames_return(faulty_run):
-    run = faulty_run(records(30))                               # 0.9 wall s
-    run.during_step(RECORD_STEP, fault_for("gyro_silent", True, False, wall_s=0.6))   # > 0.3 s silent_after_s
+    run = faulty_run(records(120))                              # 3.6 wall s
+    # Silent until the run holds on it: a gyro reader behind the twin (a loaded machine) goes on
+    # reading queued frames for a while, so a silence of fixed length could end before it is noticed.
+
+    def silence(faults):
+        faults.gyro_silent = True
+        run.wait_for_hold("gyro_silent")
+        faults.gyro_silent = False
+    silencer = run.during_step(RECORD_STEP, silence)
     outcome = run.runner.start()
+    silencer.join(timeout=10)
     assert outcome.status == "completed", outcome.message
     holds = [(e["kind"], e["label"]) for e in events(run.recording()) if e["kind"] in ("hold", "resume")]
     assert holds == [("hold", "gyro_silent"), ("resume", "gyro_silent")]

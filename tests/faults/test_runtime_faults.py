@@ -175,9 +175,7 @@ def foreign_setpoint(tmp_path_factory):
         foreign = ChamberDriver(run.session.chamber.settings)    # a connection of its own
         with foreign:
             foreign.write_setpoint(35.0)
-            deadline = time.monotonic() + 10
-            while "chamber_setpoint" not in run.runner.context.holding and time.monotonic() < deadline:
-                time.sleep(0.005)
+            run.wait_for_hold("chamber_setpoint")
             foreign.write_setpoint(21.0)
     meddler = run.during_step(RECORD_STEP, meddle)
     outcome = run.runner.start()

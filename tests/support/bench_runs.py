@@ -37,6 +37,13 @@ class BenchRun:
         thread.start()
         return thread
 
+    def wait_for_hold(self, label: str, timeout_wall_s: float = 10.0) -> None:
+        """Return once the run holds on `label` (or after `timeout_wall_s`): a fault kept until the
+        bench has noticed it does not race the run's timing on a loaded machine."""
+        deadline = time.monotonic() + timeout_wall_s
+        while label not in self.runner.context.holding and time.monotonic() < deadline:
+            time.sleep(0.005)
+
     def recording(self) -> dict:
         return read_recording(self.run_dir / "recording.mcap")
 
