@@ -13,7 +13,7 @@ from bench.engine.alerts import Notifier, RunAlerts, tell_night
 from bench.engine.start import start_run
 from bench.yamlfile import InputError
 from tests.conftest import SHORT_SWEEP, UNIT, long_record, write_bench_config
-from tests.support.bench_runs import RECORD_STEP, BenchRun, fault_for
+from tests.support.bench_runs import RECORD_STEP, BenchRun
 
 
 @pytest.fixture
@@ -57,12 +57,12 @@ def test_a_run_tells_its_end_with_station_unit_and_what_to_do(tmp_path, receiver
 
 def test_the_same_hold_is_told_once_per_hold_repeat_time(tmp_path, receiver):
     url, received = receiver
-    run = BenchRun(tmp_path, long_record(steps=3, minutes=5))
+    run = BenchRun(tmp_path, long_record(steps=3, minutes=20))   # 0.6 wall s a step: time for a poll to see each alarm
     try:
         notifier = Notifier([url])
         run.runner.listeners.append(RunAlerts(notifier, "bench-1", UNIT, run.run_dir, hold_repeat_s=3600).on_event)
         for step in (RECORD_STEP, RECORD_STEP + 2):   # the chamber alarms twice
-            run.during_step(step, fault_for("chamber_alarm_code", 5, 0, wall_s=0.3))
+            run.during_step(step, run.fault_until_held("chamber_alarm_code", 5, 0, "chamber_alarm"))
         assert run.runner.start().status == "completed"
         notifier.close()
     finally:

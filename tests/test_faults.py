@@ -303,12 +303,7 @@ def test_a_gyro_that_falls_silent_holds_the_run_which_resumes_when_frames_return
     run = faulty_run(records(120))                              # 3.6 wall s
     # Silent until the run holds on it: a gyro reader behind the twin (a loaded machine) goes on
     # reading queued frames for a while, so a silence of fixed length could end before it is noticed.
-
-    def silence(faults):
-        faults.gyro_silent = True
-        run.wait_for_hold("gyro_silent")
-        faults.gyro_silent = False
-    silencer = run.during_step(RECORD_STEP, silence)
+    silencer = run.during_step(RECORD_STEP, run.fault_until_held("gyro_silent", True, False, "gyro_silent"))
     outcome = run.runner.start()
     silencer.join(timeout=10)
     assert outcome.status == "completed", outcome.message

@@ -7,7 +7,7 @@ import pytest
 
 from compensation import schema
 from tests.conftest import events
-from tests.support.bench_runs import RECORD_STEP, fault_for
+from tests.support.bench_runs import RECORD_STEP
 from tests.test_faults import make_run, records
 
 LOGGER = {"timeout_s": 0.2, "retries": 0, "channels": [
@@ -54,7 +54,7 @@ def test_the_recording_says_where_each_channel_sits(logger_run):
 
 def test_a_burnout_holds_the_run_which_resumes_when_the_sensor_reads_again(logger_run):
     run = logger_run(records(30))
-    run.during_step(RECORD_STEP, fault_for("logger_burnout", (7,), (), wall_s=0.4))
+    run.during_step(RECORD_STEP, run.fault_until_held("logger_burnout", (7,), (), "logger_sensor"))
     outcome = run.runner.start()
     assert outcome.status == "completed", outcome.message
     recording = run.recording()
@@ -67,7 +67,7 @@ def test_a_burnout_holds_the_run_which_resumes_when_the_sensor_reads_again(logge
 
 def test_a_silent_logger_holds_the_run_on_its_link_until_it_answers_again(logger_run):
     run = logger_run(records(60))                                # 1.8 wall s
-    run.during_step(RECORD_STEP, fault_for("logger_silent", True, False, wall_s=1.0))
+    run.during_step(RECORD_STEP, run.fault_until_held("logger_silent", True, False, "link"))
     outcome = run.runner.start()
     assert outcome.status == "completed", outcome.message
     assert holds_of(run.recording()) == [("hold", "link"), ("resume", "link")]

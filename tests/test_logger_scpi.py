@@ -24,7 +24,7 @@ from drivers.sim.simulated_bench import SimulatedBench
 from drivers.sim.world import World
 from drivers.sim.world_params import WorldParams
 from tests.conftest import REPO, UNIT, events, read_recording, run_dirs
-from tests.support.bench_runs import RECORD_STEP, fault_for
+from tests.support.bench_runs import RECORD_STEP
 from tests.support.transcript import Transcript
 from tests.test_faults import make_run, records
 
@@ -180,7 +180,7 @@ SCPI_LOGGER = {"kind": "scpi_daq", "resource": "TCPIP::127.0.0.1::15024::SOCKET"
 def test_a_burnout_on_the_scpi_daq_holds_the_run_naming_the_overload_until_the_sensor_reads_again(tmp_path):
     run = make_run(tmp_path, records(30), logger=SCPI_LOGGER)
     try:
-        run.during_step(RECORD_STEP, fault_for("logger_burnout", (108,), (), wall_s=0.4))
+        run.during_step(RECORD_STEP, run.fault_until_held("logger_burnout", (108,), (), "logger_sensor"))
         outcome = run.runner.start()
         recording = run.recording()
     finally:
@@ -196,7 +196,7 @@ def test_a_burnout_on_the_scpi_daq_holds_the_run_naming_the_overload_until_the_s
 def test_a_silent_scpi_daq_holds_the_run_on_its_link_until_it_answers_again(tmp_path):
     run = make_run(tmp_path, records(60), logger=SCPI_LOGGER)       # 1.8 wall s
     try:
-        run.during_step(RECORD_STEP, fault_for("logger_silent", True, False, wall_s=1.0))
+        run.during_step(RECORD_STEP, run.fault_until_held("logger_silent", True, False, "link"))
         outcome = run.runner.start()
         recording = run.recording()
     finally:

@@ -30,7 +30,7 @@ from tests.conftest import (
     samples_in,
     write_bench_config,
 )
-from tests.support.bench_runs import RECORD_STEP, BenchRun, fault_for, wait_for_step_done
+from tests.support.bench_runs import RECORD_STEP, BenchRun, wait_for_step_done
 
 POSITIONS_4X4 = ["N", "E", "S", "W", "R0", "R90", "R180", "R270"]
 
@@ -168,7 +168,7 @@ def bench_run(tmp_path):
 
 def test_chamber_alarm_during_a_record_step_holds_then_resumes_and_the_run_completes(bench_run):
     run = bench_run(long_record(steps=2, minutes=5))
-    run.during_step(RECORD_STEP, fault_for("chamber_alarm_code", 5, 0, wall_s=0.3))
+    run.during_step(RECORD_STEP, run.fault_until_held("chamber_alarm_code", 5, 0, "chamber_alarm"))
     outcome = run.runner.start()
     assert outcome.status == "completed", outcome.message
     kinds = [(e["kind"], e["label"]) for e in events(run.recording()) if e["kind"] in ("hold", "resume")]
@@ -177,7 +177,7 @@ def test_chamber_alarm_during_a_record_step_holds_then_resumes_and_the_run_compl
 
 def test_hold_time_does_not_count_toward_the_record_duration(bench_run):
     run = bench_run(long_record(steps=1, minutes=10))
-    run.during_step(RECORD_STEP, fault_for("chamber_alarm_code", 5, 0, wall_s=0.3))
+    run.during_step(RECORD_STEP, run.fault_until_held("chamber_alarm_code", 5, 0, "chamber_alarm", min_wall_s=0.3))
     assert run.runner.start().status == "completed"
     recording = run.recording()
     start, end = events(recording, "segment_start")[0], events(recording, "segment_end")[0]
@@ -194,7 +194,7 @@ steps:
   - power_gyro: {power: on}
   - record: {duration_min: 20, segment: at_E}
 """)
-    run.during_step(2, fault_for("table_interlock_open", True, False, wall_s=0.3))
+    run.during_step(2, run.fault_until_held("table_interlock_open", True, False, "table_interlock"))
     outcome = run.runner.start()
     assert outcome.status == "completed", outcome.message
     kinds = [(e["kind"], e["label"]) for e in events(run.recording()) if e["kind"] in ("hold", "resume")]

@@ -32,7 +32,7 @@ from reports.coverage import run_coverage, shortfalls
 from reports.runs import read_run
 from reports.unit_types import Coverage, UnitTypeError, load_unit_types
 from tests.conftest import SHORT_SWEEP, UNIT, write_bench_config
-from tests.support.bench_runs import BenchRun, fault_for
+from tests.support.bench_runs import BenchRun
 from tests.support.recorded_runs import write_calibration_from, write_orientation, write_sweep
 from tests.test_report import flat, pages_text
 
@@ -360,7 +360,7 @@ def test_a_hold_inside_a_record_step_still_gives_the_segment_its_planned_valid_d
     bench = BenchRun(tmp_path, "procedure: {name: held, version: '0.1'}\nsteps:\n  - power_gyro: {power: on}\n"
                                "  - record: {duration_min: 10, segment: held}\n")
     try:
-        bench.during_step(1, fault_for("chamber_alarm_code", 5, 0, wall_s=0.3))
+        bench.during_step(1, bench.fault_until_held("chamber_alarm_code", 5, 0, "chamber_alarm"))
         assert bench.runner.start().status == "completed"
     finally:
         bench.close()

@@ -44,6 +44,16 @@ class BenchRun:
         while label not in self.runner.context.holding and time.monotonic() < deadline:
             time.sleep(0.005)
 
+    def fault_until_held(self, name: str, on, off, label: str, min_wall_s: float = 0.0):
+        """An action that sets a fault and clears it once the run holds on `label`, and not before
+        `min_wall_s` wall seconds."""
+        def action(faults):
+            setattr(faults, name, on)
+            time.sleep(min_wall_s)
+            self.wait_for_hold(label)
+            setattr(faults, name, off)
+        return action
+
     def recording(self) -> dict:
         return read_recording(self.run_dir / "recording.mcap")
 
