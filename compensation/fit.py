@@ -43,6 +43,11 @@ NORMAL_CONDITION_LIMIT = 1e10
 # skips them (it used to go on to 746, where exp underflows to 0.0)
 EXP_NEGLIGIBLE = 100.0
 ROW_BLOCK = 1 << 15         # rows per block of the trial F(t) products (a block's trials stay in cache)
+# The tau scan of long data runs on every COARSE_STEP-th row of each run (when at least
+# COARSE_MIN_ROWS remain) and re-evaluates its SCAN_CANDIDATES best points on all rows (_best_tau).
+COARSE_STEP = 16
+COARSE_MIN_ROWS = 1 << 16
+SCAN_CANDIDATES = 3
 
 
 class WarmupBoundWarning(UserWarning):
@@ -287,37 +292,73 @@ def _trial_rss(factored: _Factored, form: str, runs: list[int]):
     return rss
 
 
-def _best_tau(rss_of, tau_max_s: float) -> tuple[float, float]:
-    """(tau, rss) of least residual: log-grid scan (one batch), then bounded refinement."""
-    grid = np.linspace(np.log(TAU_MIN_S), np.log(tau_max_s), 25)
-    costs = rss_of(np.exp(grid))
-    i = int(np.argmin(costs))
-    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    res = optimize.minimize_scalar(lambda g: float(rss_of(np.array([np.exp(g)]))[0]), bounds=(a, b),
-                                   method="bounded", options={"xatol": 1e-3})
-    log_tau, rss = (res.x, res.fun) if res.fun < costs[i] else (grid[i], costs[i])
-    return float(np.exp(log_tau)), float(rss)
+def _coarse(stack: _Stack) -> _Stack | None:
+    """Each run's rows averaged in blocks of COARSE_STEP (the scan's rows on long data; means, not
+    every COARSE_STEP-th row: a quantized rate's noise is high-pass and averages out, while picking rows
+    would alias it onto the slow regressors); None for shorter data."""
+    if len(stack.target) < COARSE_STEP * COARSE_MIN_ROWS:
+        return None
+    starts = np.concatenate([np.arange(r.start, r.stop, COARSE_STEP) for r in stack.run_rows])
+    counts = np.diff(np.append(starts, len(stack.target)))
+
+    def means(a: np.ndarray) -> np.ndarray:
+        return np.add.reduceat(a, starts, axis=0) / (counts if a.ndim == 1 else counts[:, None])
+    ends = np.cumsum([0] + [len(range(r.start, r.stop, COARSE_STEP)) for r in stack.run_rows])
+    return _Stack(np.asfortranarray(means(stack.fixed)), stack.warm_col, means(stack.uptime_s),
+                  means(stack.target), means(stack.dummies), stack.block_rows,
+                  tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True)))
 
 
-def _held_out_rss(factored: _Factored, form: str, tau_max_s: float) -> float:
-    """Residual sum of squares of each run under the fit (this form) on all the other runs, from
-    the same factored sums as the fit on all of them."""
-    runs = list(range(len(factored.stack.run_rows)))
-    total = 0.0
-    for i in runs:
-        train = runs[:i] + runs[i + 1:]
-        tau, _ = _best_tau(_trial_rss(factored, form, train), tau_max_s)
-        trial = factored.trials(form, np.array([tau]))[0]
-        solved = factored.solve(train, trial)
-        if solved is not None:
-            total += factored.rss([i], solved[0], trial)
-            continue
-        warmup = Warmup(form, tau)
-        coef, _ = _exact(factored.stack, train, warmup)
-        rows = factored.stack.run_rows[i]
-        resid = factored.stack.target[rows] - _design(factored.stack, warmup)[rows] @ coef
-        total += float(resid @ resid)
-    return total
+class _Search:
+    """The warm-up search's sums: of all rows, and of the coarse rows that scan long data."""
+
+    def __init__(self, stack: _Stack):
+        self.full = _Factored(stack)
+        coarse = _coarse(stack)
+        self.coarse = None if coarse is None else _Factored(coarse)
+
+    def best_tau(self, form: str, runs: list[int], tau_max_s: float) -> tuple[float, float]:
+        """(tau, rss) of least residual of `runs` for `form`: a log-grid scan (one batch), then a
+        bounded refinement between its best point's neighbours. On long data the scan runs on the
+        coarse rows and only its SCAN_CANDIDATES best points are evaluated on all rows: the two
+        residual curves differ by the noise of the rows left out, not in shape, so the refinement
+        starts where the full scan would unless the full scan's best point is not among them."""
+        rss_of = _trial_rss(self.full, form, runs)
+        grid = np.linspace(np.log(TAU_MIN_S), np.log(tau_max_s), 25)
+        if self.coarse is None:
+            costs = rss_of(np.exp(grid))
+            i, best = int(np.argmin(costs)), float(costs.min())
+        else:
+            candidates = np.argsort(_trial_rss(self.coarse, form, runs)(np.exp(grid)), kind="stable")
+            candidates = candidates[:SCAN_CANDIDATES]
+            costs = rss_of(np.exp(grid[candidates]))
+            i, best = int(candidates[np.argmin(costs)]), float(costs.min())
+        a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+        res = optimize.minimize_scalar(lambda g: float(rss_of(np.array([np.exp(g)]))[0]), bounds=(a, b),
+                                       method="bounded", options={"xatol": 1e-3})
+        log_tau, rss = (res.x, res.fun) if res.fun < best else (grid[i], best)
+        return float(np.exp(log_tau)), float(rss)
+
+    def held_out_rss(self, form: str, tau_max_s: float) -> float:
+        """Residual sum of squares of each run under the fit (this form) on all the other runs, from
+        the same factored sums as the fit on all of them."""
+        factored = self.full
+        runs = list(range(len(factored.stack.run_rows)))
+        total = 0.0
+        for i in runs:
+            train = runs[:i] + runs[i + 1:]
+            tau, _ = self.best_tau(form, train, tau_max_s)
+            trial = factored.trials(form, np.array([tau]))[0]
+            solved = factored.solve(train, trial)
+            if solved is not None:
+                total += factored.rss([i], solved[0], trial)
+                continue
+            warmup = Warmup(form, tau)
+            coef, _ = _exact(factored.stack, train, warmup)
+            rows = factored.stack.run_rows[i]
+            resid = factored.stack.target[rows] - _design(factored.stack, warmup)[rows] @ coef
+            total += float(resid @ resid)
+        return total
 
 
 def _tau_max(stack: _Stack, frames: list[pd.DataFrame]) -> float:
@@ -335,10 +376,10 @@ def _best_warmup(stack: _Stack, frames: list[pd.DataFrame],
     """F(t) form and tau: the form by leave-one-run-out when two runs or more allow (and the
     offsets are not per segment), else by least in-sample residual; tau always on all the data."""
     tau_max = _tau_max(stack, frames)
-    factored = _Factored(stack)
+    search = _Search(stack)
     runs = list(range(len(frames)))
-    fitted = {form: _best_tau(_trial_rss(factored, form, runs), tau_max) for form in WARMUP_FORMS}
-    held_out = ({form: _held_out_rss(factored, form, tau_max) for form in WARMUP_FORMS}
+    fitted = {form: search.best_tau(form, runs, tau_max) for form in WARMUP_FORMS}
+    held_out = ({form: search.held_out_rss(form, tau_max) for form in WARMUP_FORMS}
                 if len(frames) >= 2 and processing.omega0 == "given" else None)
     rss_by_form = {form: rss for form, (_, rss) in fitted.items()}
     if held_out is not None:

@@ -124,3 +124,18 @@ def test_a_run_starting_long_after_switch_on_gives_each_forms_plain_lstsq_residu
         tau = reference_tau([late], processing, form, tau_max([late]))
         assert fitted.warmup_rss[form] == pytest.approx(
             reference_lstsq([late], processing, Warmup(form, tau))[1], rel=1e-9), form
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_long_datas_coarse_scan_starts_the_refinement_where_the_full_scan_would(seed, monkeypatch) -> None:
+    """Long data scans tau on block means of its rows (compensation.fit.COARSE_STEP) and refines on
+    all of them: the same tau, form and coefficients as scanning all the rows, here on three
+    quantized runs (a quantized rate's noise is what picking every 16th row would alias)."""
+    fit_module = __import__("sys").modules["compensation.fit"]
+    runs = [model4_run(seed=seed * 10 + i, duration_s=40000.0, quantized=True) for i in range(3)]
+    monkeypatch.setattr(fit_module, "COARSE_MIN_ROWS", 10**12)   # every row scanned: the reference
+    full = comp.fit(runs, "4")
+    monkeypatch.setattr(fit_module, "COARSE_MIN_ROWS", 1000)     # these runs count as long data
+    coarse = comp.fit(runs, "4")
+    assert (coarse.warmup, coarse.warmup_chosen_by) == (full.warmup, full.warmup_chosen_by)
+    assert [c.value for c in coarse.coefficients] == [c.value for c in full.coefficients]
