@@ -43,6 +43,11 @@ NORMAL_CONDITION_LIMIT = 1e10
 # skips them (it used to go on to 746, where exp underflows to 0.0)
 EXP_NEGLIGIBLE = 100.0
 ROW_BLOCK = 1 << 15         # rows per block of the trial F(t) products (a block's trials stay in cache)
+# ln(1 + t/tau) in a row block whose least t is at least LOG_SERIES_RATIO x tau: ln t - ln tau plus
+# LOG_SERIES_TERMS terms of the series of ln(1 + x), x = tau/t <= 0.01 (left out: under 1e-18 of
+# the column), its products taken from moments of the block computed once (_LogMoments).
+LOG_SERIES_RATIO = 100.0
+LOG_SERIES_TERMS = 8
 # The tau scan of long data runs on every COARSE_STEP-th row of each run (when at least
 # COARSE_MIN_ROWS remain) and re-evaluates its SCAN_CANDIDATES best points on all rows (_best_tau).
 COARSE_STEP = 16
@@ -187,6 +192,35 @@ def _solve(x: np.ndarray, y: np.ndarray,
     return coef, cov, rss, cond
 
 
+class _LogMoments:
+    """Per row block, the products of [fixed | r0] with the basis 1, l, v, v^2 .. v^K and that basis'
+    Gram matrix, where l = ln t less the block's mean ln t and v = (block's least t) / t. Far past tau
+    ln(1 + t/tau) is d + l + sum_k (-1)^(k+1)/k (rho v)^k with d = mean ln t - ln tau and
+    rho = tau / least t: a trial's products over the block are then the moments times its
+    coefficients, with no logarithm of the block's rows."""
+
+    def __init__(self, m: np.ndarray, uptime_s: np.ndarray, blocks: list[slice]):
+        self.least_s = np.array([uptime_s[b].min() for b in blocks])
+        self.mean_ln, self.mb, self.gram = {}, {}, {}   # by block number; only blocks ever far past a tau
+        for n in np.flatnonzero(self.least_s >= LOG_SERIES_RATIO * TAU_MIN_S):
+            t = uptime_s[blocks[n]]
+            ln_t = np.log(t)
+            basis = np.empty((len(t), LOG_SERIES_TERMS + 2))
+            basis[:, 0] = 1.0
+            basis[:, 1] = ln_t - ln_t.mean()
+            np.divide(self.least_s[n], t, out=basis[:, 2])
+            for k in range(3, LOG_SERIES_TERMS + 2):   # v^k by products: a power per element costs 10x
+                np.multiply(basis[:, k - 1], basis[:, 2], out=basis[:, k])
+            self.mean_ln[n], self.mb[n], self.gram[n] = float(ln_t.mean()), m[blocks[n]].T @ basis, basis.T @ basis
+
+    def coefficients(self, block: int, taus_s: np.ndarray) -> np.ndarray:
+        """Basis coefficients of ln(1 + t/tau) over `block`, a column per tau."""
+        k = np.arange(1, LOG_SERIES_TERMS + 1)[:, None]
+        rho = taus_s / self.least_s[block]
+        return np.vstack([self.mean_ln[block] - np.log(taus_s), np.ones(len(taus_s)),
+                          (-1.0) ** (k + 1) / k * rho ** k])
+
+
 class _Factored:
     """The fixed columns (every term but F(t), and the per-segment offsets) reduced once to
     normal-equation sums per run, taken about r0, the all-runs residual of the fixed columns alone
@@ -216,6 +250,16 @@ class _Factored:
                         np.minimum.reduceat(self.uptime_s[rows], np.arange(0, rows.stop - rows.start, ROW_BLOCK)))
                        for rows in stack.run_rows]
         self._trials: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
+        self.log_moments: _LogMoments | None = None
+
+    def _log_moments(self) -> _LogMoments:
+        """The row blocks' moments for the logarithmic form's far blocks (computed on first use)."""
+        if self.log_moments is None:
+            blocks = [slice(start, min(start + ROW_BLOCK, rows.stop))
+                      for rows, (_, starts, _) in zip(self.stack.run_rows, self.blocks, strict=True)
+                      for start in starts]
+            self.log_moments = _LogMoments(self.m, self.uptime_s, blocks)
+        return self.log_moments
 
     def trials(self, form: str, taus_s: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per trial tau: products of its F(t) column with [fixed | r0] and with itself, per run
@@ -225,13 +269,21 @@ class _Factored:
             runs = len(self.stack.run_rows)
             mf, ff = np.zeros((runs, self.q + 1, len(new))), np.zeros((runs, len(new)))
             buffer = np.empty(ROW_BLOCK * len(new))   # reused by every block: fresh temporaries fault pages
+            n = 0   # the block's number in _LogMoments
             for run, (rows, (first_s, starts, least_s)) in enumerate(zip(self.stack.run_rows, self.blocks,
                                                                          strict=True)):
                 for start, block_s in zip(starts, least_s, strict=True):
                     block = slice(start, min(start + ROW_BLOCK, rows.stop))
-                    # exp(-t/tau) is negligible where t/tau > EXP_NEGLIGIBLE past the run's first row
-                    live = (new * EXP_NEGLIGIBLE >= block_s - first_s if form == "exponential"
-                            else np.ones(len(new), dtype=bool))
+                    n += 1
+                    if form == "exponential":
+                        # exp(-t/tau) is negligible where t/tau > EXP_NEGLIGIBLE past the run's first row
+                        live = new * EXP_NEGLIGIBLE >= block_s - first_s
+                    else:
+                        live = new * LOG_SERIES_RATIO > block_s
+                        if not live.all():
+                            far = self._log_moments().coefficients(n - 1, new[~live])
+                            mf[run][:, ~live] += self.log_moments.mb[n - 1] @ far
+                            ff[run][~live] += np.einsum("ij,ij->j", far, self.log_moments.gram[n - 1] @ far)
                     if not live.any():
                         continue
                     shape = (block.stop - block.start, int(live.sum()))

@@ -139,3 +139,18 @@ def test_long_datas_coarse_scan_starts_the_refinement_where_the_full_scan_would(
     coarse = comp.fit(runs, "4")
     assert (coarse.warmup, coarse.warmup_chosen_by) == (full.warmup, full.warmup_chosen_by)
     assert [c.value for c in coarse.coefficients] == [c.value for c in full.coefficients]
+
+
+def test_a_short_logarithmic_warm_up_in_a_long_run_gives_the_plain_lstsq_search() -> None:
+    """ln(1 + t/tau) with tau near 100 s over 100000 s: the row blocks past 10000 s take the form's
+    products from their moments (compensation.fit.LOG_SERIES_RATIO) at every trial near the best
+    tau; tau, residual and coefficients are still the plain lstsq search's."""
+    run = model4_run(seed=14, duration_s=100000.0, warmup=Warmup("logarithmic", 100.0))
+    processing = comp.Processing()
+    fitted = comp.fit(run, "4", processing)
+    assert fitted.warmup.form == "logarithmic"
+    tau = reference_tau([run], processing, "logarithmic", tau_max([run]))
+    assert fitted.warmup.tau_s == pytest.approx(tau, rel=1e-9)
+    coef, rss = reference_lstsq([run], processing, fitted.warmup)
+    np.testing.assert_allclose([c.value for c in fitted.coefficients], coef, rtol=1e-9)
+    assert fitted.warmup_rss["logarithmic"] == pytest.approx(rss, rel=1e-9)
