@@ -48,8 +48,9 @@ ROW_BLOCK = 1 << 15         # rows per block of the trial F(t) products (a block
 # the column), its products taken from moments of the block computed once (_LogMoments).
 LOG_SERIES_RATIO = 100.0
 LOG_SERIES_TERMS = 8
-# The tau scan of long data runs on every COARSE_STEP-th row of each run (when at least
-# COARSE_MIN_ROWS remain) and re-evaluates its SCAN_CANDIDATES best points on all rows (_best_tau).
+# The tau scan of long data runs on block means of COARSE_STEP rows of each run (when at least
+# COARSE_MIN_ROWS of them remain) and re-evaluates its SCAN_CANDIDATES best points on all rows
+# (_Search.best_tau).
 COARSE_STEP = 16
 COARSE_MIN_ROWS = 1 << 16
 SCAN_CANDIDATES = 3
@@ -193,32 +194,37 @@ def _solve(x: np.ndarray, y: np.ndarray,
 
 
 class _LogMoments:
-    """Per row block, the products of [fixed | r0] with the basis 1, l, v, v^2 .. v^K and that basis'
-    Gram matrix, where l = ln t less the block's mean ln t and v = (block's least t) / t. Far past tau
-    ln(1 + t/tau) is d + l + sum_k (-1)^(k+1)/k (rho v)^k with d = mean ln t - ln tau and
+    """Per row block (on first use), the products of [fixed | r0] with the basis 1, l, v, v^2 .. v^K
+    and that basis' Gram matrix, where l = ln t less the block's mean ln t and v = (block's least t) / t.
+    Far past tau, ln(1 + t/tau) is d + l + sum_k (-1)^(k+1)/k (rho v)^k with d = mean ln t - ln tau and
     rho = tau / least t: a trial's products over the block are then the moments times its
     coefficients, with no logarithm of the block's rows."""
 
-    def __init__(self, m: np.ndarray, uptime_s: np.ndarray, blocks: list[slice]):
-        self.least_s = np.array([uptime_s[b].min() for b in blocks])
-        self.mean_ln, self.mb, self.gram = {}, {}, {}   # by block number; only blocks ever far past a tau
-        for n in np.flatnonzero(self.least_s >= LOG_SERIES_RATIO * TAU_MIN_S):
-            t = uptime_s[blocks[n]]
-            ln_t = np.log(t)
+    def __init__(self, m: np.ndarray, uptime_s: np.ndarray):
+        self.m, self.uptime_s = m, uptime_s
+        self._of: dict[int, tuple[float, float, np.ndarray, np.ndarray]] = {}   # block start: moments
+
+    def _moments(self, block: slice) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """(least t, mean ln t, products with [fixed | r0], Gram matrix) of the basis over `block`."""
+        if block.start not in self._of:
+            t = self.uptime_s[block]
+            least, ln_t = float(t.min()), np.log(t)
             basis = np.empty((len(t), LOG_SERIES_TERMS + 2))
             basis[:, 0] = 1.0
             basis[:, 1] = ln_t - ln_t.mean()
-            np.divide(self.least_s[n], t, out=basis[:, 2])
+            np.divide(least, t, out=basis[:, 2])
             for k in range(3, LOG_SERIES_TERMS + 2):   # v^k by products: a power per element costs 10x
                 np.multiply(basis[:, k - 1], basis[:, 2], out=basis[:, k])
-            self.mean_ln[n], self.mb[n], self.gram[n] = float(ln_t.mean()), m[blocks[n]].T @ basis, basis.T @ basis
+            self._of[block.start] = (least, float(ln_t.mean()), self.m[block].T @ basis, basis.T @ basis)
+        return self._of[block.start]
 
-    def coefficients(self, block: int, taus_s: np.ndarray) -> np.ndarray:
-        """Basis coefficients of ln(1 + t/tau) over `block`, a column per tau."""
+    def products(self, block: slice, taus_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ln(1 + t/tau)'s products with [fixed | r0] ((q+1) x taus) and with itself (taus) over
+        `block`, for taus of at most its least t / LOG_SERIES_RATIO."""
+        least, mean_ln, products, gram = self._moments(block)
         k = np.arange(1, LOG_SERIES_TERMS + 1)[:, None]
-        rho = taus_s / self.least_s[block]
-        return np.vstack([self.mean_ln[block] - np.log(taus_s), np.ones(len(taus_s)),
-                          (-1.0) ** (k + 1) / k * rho ** k])
+        c = np.vstack([mean_ln - np.log(taus_s), np.ones(len(taus_s)), (-1.0) ** (k + 1) / k * (taus_s / least) ** k])
+        return products @ c, np.einsum("ij,ij->j", c, gram @ c)
 
 
 class _Factored:
@@ -250,16 +256,7 @@ class _Factored:
                         np.minimum.reduceat(self.uptime_s[rows], np.arange(0, rows.stop - rows.start, ROW_BLOCK)))
                        for rows in stack.run_rows]
         self._trials: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
-        self.log_moments: _LogMoments | None = None
-
-    def _log_moments(self) -> _LogMoments:
-        """The row blocks' moments for the logarithmic form's far blocks (computed on first use)."""
-        if self.log_moments is None:
-            blocks = [slice(start, min(start + ROW_BLOCK, rows.stop))
-                      for rows, (_, starts, _) in zip(self.stack.run_rows, self.blocks, strict=True)
-                      for start in starts]
-            self.log_moments = _LogMoments(self.m, self.uptime_s, blocks)
-        return self.log_moments
+        self._far = _LogMoments(self.m, self.uptime_s)
 
     def trials(self, form: str, taus_s: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per trial tau: products of its F(t) column with [fixed | r0] and with itself, per run
@@ -269,21 +266,19 @@ class _Factored:
             runs = len(self.stack.run_rows)
             mf, ff = np.zeros((runs, self.q + 1, len(new))), np.zeros((runs, len(new)))
             buffer = np.empty(ROW_BLOCK * len(new))   # reused by every block: fresh temporaries fault pages
-            n = 0   # the block's number in _LogMoments
             for run, (rows, (first_s, starts, least_s)) in enumerate(zip(self.stack.run_rows, self.blocks,
                                                                          strict=True)):
                 for start, block_s in zip(starts, least_s, strict=True):
                     block = slice(start, min(start + ROW_BLOCK, rows.stop))
-                    n += 1
                     if form == "exponential":
                         # exp(-t/tau) is negligible where t/tau > EXP_NEGLIGIBLE past the run's first row
                         live = new * EXP_NEGLIGIBLE >= block_s - first_s
-                    else:
+                    else:   # far past tau, ln(1 + t/tau) comes from the block's moments
                         live = new * LOG_SERIES_RATIO > block_s
                         if not live.all():
-                            far = self._log_moments().coefficients(n - 1, new[~live])
-                            mf[run][:, ~live] += self.log_moments.mb[n - 1] @ far
-                            ff[run][~live] += np.einsum("ij,ij->j", far, self.log_moments.gram[n - 1] @ far)
+                            products, squares = self._far.products(block, new[~live])
+                            mf[run][:, ~live] += products
+                            ff[run][~live] += squares
                     if not live.any():
                         continue
                     shape = (block.stop - block.start, int(live.sum()))
@@ -356,7 +351,7 @@ def _coarse(stack: _Stack) -> _Stack | None:
     def means(a: np.ndarray) -> np.ndarray:
         return np.add.reduceat(a, starts, axis=0) / (counts if a.ndim == 1 else counts[:, None])
     ends = np.cumsum([0] + [len(range(r.start, r.stop, COARSE_STEP)) for r in stack.run_rows])
-    return _Stack(np.asfortranarray(means(stack.fixed)), stack.warm_col, means(stack.uptime_s),
+    return _Stack(np.asfortranarray(means(stack.fixed)), stack.warm_col, means(np.maximum(stack.uptime_s, 0.0)),
                   means(stack.target), means(stack.dummies), stack.block_rows,
                   tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True)))
 

@@ -154,3 +154,17 @@ def test_a_short_logarithmic_warm_up_in_a_long_run_gives_the_plain_lstsq_search(
     coef, rss = reference_lstsq([run], processing, fitted.warmup)
     np.testing.assert_allclose([c.value for c in fitted.coefficients], coef, rtol=1e-9)
     assert fitted.warmup_rss["logarithmic"] == pytest.approx(rss, rel=1e-9)
+
+
+@pytest.mark.filterwarnings("ignore::compensation.fit.WarmupBoundWarning")
+def test_a_row_block_starting_just_below_100_times_the_shortest_tau_gives_the_plain_lstsq_residual() -> None:
+    """The grid's shortest tau is 60 s less a rounding (exp(ln 60)); a row block whose least uptime is
+    the double just below 6000 s is then far past it (compensation.fit.LOG_SERIES_RATIO) by that
+    rounding: its moments are made on demand, and the residual is the plain lstsq search's."""
+    run = model4_run(seed=1, duration_s=70000.0)
+    run["time_s"] = run["time_s"] - run["time_s"].iloc[32768] + np.nextafter(6000.0, 0.0)   # 2nd block
+    processing = comp.Processing()
+    fitted = comp.fit(run, "4", processing)
+    tau = reference_tau([run], processing, "logarithmic", tau_max([run]))
+    assert fitted.warmup_rss["logarithmic"] == pytest.approx(
+        reference_lstsq([run], processing, Warmup("logarithmic", tau))[1], rel=1e-9)
