@@ -11,7 +11,7 @@ time and its peak resident memory, beside the peak of a process that only import
 """
 
 import argparse
-import resource
+import os
 import subprocess
 import sys
 import tempfile
@@ -40,14 +40,19 @@ def write_unit(unit: Path, sweep_hours: float) -> tuple[list[Path], Path]:
 
 
 def measured(command: list[str]) -> tuple[subprocess.CompletedProcess, float, float, float]:
-    """(result, wall s, CPU s, peak RSS MB) of one child process."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return result, wall, cpu, after.ru_maxrss / 1024   # ru_maxrss: KiB on Linux, the largest child so far
+    """(result, wall s, CPU s, peak RSS MB) of one child process, from that child's own resource
+    usage (os.wait4): RUSAGE_CHILDREN's peak is the largest of every child so far, so a unit written
+    in this run would stand in for the imports' and the report's peak."""
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        t0 = time.perf_counter()
+        child = subprocess.Popen(command, stdout=out, stderr=err, text=True, cwd=ROOT)
+        _, status, usage = os.wait4(child.pid, 0)
+        wall = time.perf_counter() - t0
+        child.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        result = subprocess.CompletedProcess(command, child.returncode, out.read(), err.read())
+    return result, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024   # ru_maxrss: KiB on Linux
 
 
 def main() -> int:
