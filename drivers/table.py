@@ -164,7 +164,8 @@ class TableDriver(LineInstrument):
         """Drive both axes to the angles (deg) and return once settled there.
 
         In position means position error and rate within tolerance for `settle_s` bench seconds;
-        InstrumentTimeout after `move_timeout_s` bench seconds, InstrumentError if the interlock opens.
+        InstrumentTimeout when still out of position after `move_timeout_s` bench seconds,
+        InstrumentError if the interlock opens.
         `stop_if` is asked at every read-back; when it says so the table is stopped where it is and the
         reading returned at once (an operator abort must not wait for a move to finish).
         """
@@ -194,10 +195,12 @@ class TableDriver(LineInstrument):
                     return reading
             else:
                 settled_since = None
-            if now - start > self.settings.move_timeout_s:
-                raise InstrumentTimeout(INSTRUMENT, f"not in position at ({outer_deg}, {inner_deg}) deg "
-                                        f"after {self.settings.move_timeout_s} s; at "
-                                        f"({reading.outer_deg:.4f}, {reading.inner_deg:.4f}) deg")
+                # only a table out of position times out: one that arrived just before the timeout
+                # (or whose read-backs a stalled host spaced out) is let settle
+                if now - start > self.settings.move_timeout_s:
+                    raise InstrumentTimeout(INSTRUMENT, f"not in position at ({outer_deg}, {inner_deg}) deg "
+                                            f"after {self.settings.move_timeout_s} s; at "
+                                            f"({reading.outer_deg:.4f}, {reading.inner_deg:.4f}) deg")
             self.clock.sleep(self.settings.poll_s)
 
     def in_position(self, reading: TableReading, outer_deg: float, inner_deg: float) -> bool:

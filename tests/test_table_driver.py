@@ -141,6 +141,17 @@ def test_a_move_that_cannot_finish_in_the_move_timeout_raises_a_timeout(server, 
             driver.move_to(180.0, 0.0)
 
 
+def test_a_table_in_position_at_the_move_timeout_is_let_settle(server, world):
+    """A move to where the table stands is in position at once but needs settle_s (5 bench s) to say
+    so, past the 1 bench s move timeout: only a table out of position times out (a stalled host
+    spaces the read-backs out the same way on an accelerated bench)."""
+    settings = TableSettings(url=server.url, move_timeout_s=1.0, settle_s=5.0)   # bench s
+    with TableDriver(settings, world.clock) as driver:
+        driver.close_interlock()
+        here = driver.read_state()
+        assert driver.move_to(here.outer_deg, here.inner_deg).outer_deg == pytest.approx(here.outer_deg, abs=0.01)
+
+
 def test_an_out_of_limit_demand_is_refused_before_anything_is_sent(table, server):
     before = list(server.firmware.received)
     with pytest.raises(LimitViolation):
