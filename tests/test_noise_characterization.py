@@ -25,7 +25,7 @@ TWIN = GyroParams()     # the test bench's world file is empty: the code default
 def orientation_run(tmp_path_factory) -> CharacterizedRun:
     folder = tmp_path_factory.mktemp("noise")
     outcome = start_run(load_bench_config(write_bench_config(folder)), REPO / "procedures/orientation_4x4.yaml",
-                        UNIT, runs_dir=folder / "runs", duration_scale=0.25)
+                        UNIT, runs_dir=folder / "runs")   # the shipped 4+4: 30 min dwells
     assert outcome.exit_code == 0
     with warnings.catch_warnings():
         warnings.simplefilter("error", comp.LoadWarning)    # no lost frames: the noise is the twin's own
