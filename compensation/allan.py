@@ -34,12 +34,18 @@ def octave_factors(n_samples: int) -> np.ndarray:
 def oadev(rate: np.ndarray, rate_hz: float = 1.0, factors: np.ndarray | None = None) -> AllanDeviation:
     """Overlapping Allan deviation of uniformly sampled `rate` (any unit), octave taus by default."""
     y = np.asarray(rate, dtype=np.float64)
-    if factors is None:
-        factors = octave_factors(len(y))
     # Phase (integrated rate, mean removed for precision), with a leading zero: x[k] = sum(y[:k]).
     phase = np.empty(len(y) + 1)
     phase[0] = 0.0
     np.cumsum(y - y.mean(), out=phase[1:])
+    return phase_oadev(phase, rate_hz, factors)
+
+
+def phase_oadev(phase, rate_hz: float = 1.0, factors: np.ndarray | None = None) -> AllanDeviation:
+    """Overlapping Allan deviation from the phase x[0..n] of n rate samples: `phase` is an array or
+    anything that slices like one (a streamed run's phase read back from disk block by block)."""
+    if factors is None:
+        factors = octave_factors(len(phase) - 1)
     devs = np.array([_second_difference_power(phase, int(m)) for m in factors])
     pairs = len(phase) - 2 * np.asarray(factors, dtype=np.int64)
     devs = np.sqrt(devs / (2.0 * pairs)) / factors
@@ -50,7 +56,7 @@ def oadev(rate: np.ndarray, rate_hz: float = 1.0, factors: np.ndarray | None = N
 _BLOCK = 1 << 15  # samples per pass: three work blocks stay in L2 cache, so memory is read ~once
 
 
-def _second_difference_power(phase: np.ndarray, m: int) -> float:
+def _second_difference_power(phase, m: int) -> float:
     """Sum over k of (x[k+2m] - 2 x[k+m] + x[k])^2, computed block by block in cache."""
     n = len(phase) - 2 * m
     ahead = np.empty(_BLOCK)

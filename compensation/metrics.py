@@ -29,6 +29,9 @@ class ResidualMetrics:
         return asdict(self)
 
 
+NO_METRICS = ResidualMetrics(float("nan"), float("nan"), float("nan"), float("nan"), 0.0)   # an empty window
+
+
 def angle_random_walk(ad: AllanDeviation) -> float:
     """ARW in deg/sqrt(h) from the -1/2 slope region; NaN if the curve shows none."""
     if len(ad.adev) < 2:
@@ -55,27 +58,35 @@ def bias_instability(ad: AllanDeviation, duration_s: float) -> float:
 
 def bias_stability(residual: np.ndarray, dt_s: float, window_s: float = AVERAGING_S) -> float:
     """1-sigma of consecutive non-overlapping window averages, deg/h."""
-    per = int(round(window_s / dt_s))
+    per = averaging_rows(dt_s, window_s)
     n = len(residual) // per
-    if n < 2:
-        return float("nan")
-    means = residual[: n * per].reshape(n, per).mean(axis=1)
-    return float(means.std(ddof=1))
+    return stability_of_means(residual[: n * per].reshape(n, per).mean(axis=1))
+
+
+def averaging_rows(dt_s: float, window_s: float = AVERAGING_S) -> int:
+    """Rows per bias-stability average."""
+    return int(round(window_s / dt_s))
+
+
+def stability_of_means(means: np.ndarray) -> float:
+    """1-sigma of the window averages; NaN with fewer than two."""
+    return float(means.std(ddof=1)) if len(means) >= 2 else float("nan")
 
 
 def residual_metrics(residual: np.ndarray, filtered: np.ndarray, dt_s: float) -> ResidualMetrics:
     """Metrics of one window: `residual` unfiltered, `filtered` its low-pass (same rows)."""
-    duration = len(residual) * dt_s
     if len(residual) == 0:
-        nan = float("nan")
-        return ResidualMetrics(nan, nan, nan, nan, 0.0)
-    ad = oadev(residual, 1.0 / dt_s)
-    return ResidualMetrics(
-        drift_pp_dph=float(np.ptp(filtered)),
-        bias_stability_100s_dph=bias_stability(residual, dt_s),
-        arw_dpsh=angle_random_walk(ad),
-        bias_instability_dph=bias_instability(ad, duration),
-        duration_s=float(duration))
+        return NO_METRICS
+    return window_metrics(float(np.ptp(filtered)), bias_stability(residual, dt_s),
+                          oadev(residual, 1.0 / dt_s), len(residual) * dt_s)
+
+
+def window_metrics(drift_pp_dph: float, stability_dph: float, ad: AllanDeviation,
+                   duration_s: float) -> ResidualMetrics:
+    """A window's metrics from its parts (a whole residual's, or a streamed run's accumulated ones)."""
+    return ResidualMetrics(drift_pp_dph=drift_pp_dph, bias_stability_100s_dph=stability_dph,
+                           arw_dpsh=angle_random_walk(ad), bias_instability_dph=bias_instability(ad, duration_s),
+                           duration_s=float(duration_s))
 
 
 def improvement(raw: ResidualMetrics, compensated: ResidualMetrics) -> float:
