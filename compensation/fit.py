@@ -20,7 +20,7 @@ from threadpoolctl import threadpool_limits
 
 from compensation.filters import sample_interval
 from compensation.inputs import Processing, model_inputs, omega0, segments, valid_rows
-from compensation.models import MODELS, WARMUP_FORMS, Model, Warmup, warmup_columns
+from compensation.models import MODELS, WARMUP_FORMS, Model, ModelInputs, Warmup, warmup_columns
 
 # Condition number of the column-normalized design above which coefficients are ill-determined
 # (Belsley's rule of thumb puts strong collinearity at 30..100; we warn later, at 1000).
@@ -90,7 +90,10 @@ class Fit:
 
     def bias_tc(self, frame: pd.DataFrame) -> np.ndarray:
         """B_TC per row of `frame`, deg/h."""
-        inputs = model_inputs(frame, self.processing)
+        return self.bias_tc_of(model_inputs(frame, self.processing))
+
+    def bias_tc_of(self, inputs: ModelInputs) -> np.ndarray:
+        """B_TC from filtered model inputs (a whole run's, or a block of a streamed one), deg/h."""
         k = np.array([c.value for c in self.coefficients])
         return self.model.bias_tc(inputs, self.warmup, k)
 
