@@ -14,6 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+# Each end is padded by this many end-value windows (or the piece's length - 1, if shorter), rows.
+PAD_WINDOWS = 3
+
 
 @dataclass(frozen=True)
 class LowPass:
@@ -39,22 +42,48 @@ class LowPass:
         return {"kind": "butterworth_zero_phase", "order": self.order,
                 "cutoff_period_s": self.cutoff_period_s, "description": self.describe()}
 
-    def apply(self, x: np.ndarray, dt_s: float) -> np.ndarray:
-        """Filter one uniformly sampled, gap-free piece; pieces too short to filter get their mean."""
-        x = np.asarray(x, dtype=np.float64)
+    def sections(self, dt_s: float) -> np.ndarray | None:
+        """The filter's second-order sections at sample interval `dt_s`; None when the cutoff is at or
+        above Nyquist (the filter then passes the signal through)."""
         nyquist_hz = 0.5 / dt_s
         cutoff_hz = 1.0 / self.cutoff_period_s
         if cutoff_hz >= nyquist_hz:
+            return None
+        return _butterworth(self.order, cutoff_hz / nyquist_hz)
+
+    def window_rows(self, dt_s: float) -> int:
+        """Rows in one cutoff period: the end-value fit's window (at most a piece's length)."""
+        return int(np.ceil(self.cutoff_period_s / dt_s))
+
+    def apply(self, x: np.ndarray, dt_s: float) -> np.ndarray:
+        """Filter one uniformly sampled, gap-free piece; pieces too short to filter get their mean."""
+        x = np.asarray(x, dtype=np.float64)
+        sos = self.sections(dt_s)
+        if sos is None:
             return x.copy()
-        sos = _butterworth(self.order, cutoff_hz / nyquist_hz)
-        window = min(int(np.ceil(self.cutoff_period_s / dt_s)), len(x))
-        if len(x) < 3 * (2 * len(sos) + 1):
+        window = min(self.window_rows(dt_s), len(x))
+        if len(x) < shortest_filtered(sos):
             return np.full_like(x, x.mean() if len(x) else np.nan)
-        pad = min(len(x) - 1, 3 * window)
-        head = 2 * _end_value(x[:window][::-1]) - x[pad:0:-1]
-        tail = 2 * _end_value(x[-window:]) - x[-2:-pad - 2:-1]
-        padded = np.concatenate([head, x, tail])
+        pad = min(len(x) - 1, PAD_WINDOWS * window)
+        padded = np.concatenate([head_padding(x[:pad + 1], window), x, tail_padding(x[-pad - 1:], window)])
         return signal.sosfiltfilt(sos, padded, padtype=None)[pad:pad + len(x)]
+
+
+def shortest_filtered(sos: np.ndarray) -> int:
+    """Rows a piece needs to be filtered (scipy's filtfilt length rule); shorter ones get their mean."""
+    return 3 * (2 * len(sos) + 1)
+
+
+def head_padding(first: np.ndarray, window: int) -> np.ndarray:
+    """The rows put before a piece whose first pad + 1 rows are `first`: rows 1..pad odd-reflected
+    (in reverse order) about the end value of a line fitted to the first `window` rows."""
+    return 2 * _end_value(first[:window][::-1]) - first[:0:-1]
+
+
+def tail_padding(last: np.ndarray, window: int) -> np.ndarray:
+    """The rows put after a piece whose last pad + 1 rows are `last`: the rows before its last one
+    odd-reflected (in reverse order) about the end value of a line fitted to the last `window` rows."""
+    return 2 * _end_value(last[-window:]) - last[-2::-1]
 
 
 @functools.lru_cache(maxsize=64)
@@ -85,10 +114,14 @@ def contiguous_pieces(time_s: np.ndarray, dt_s: float) -> list[slice]:
     """Slices of gap-free, increasing time: a new piece at every gap > 1.5 dt or time reset."""
     if len(time_s) == 0:
         return []
-    step = np.diff(time_s)
-    breaks = np.flatnonzero((step > 1.5 * dt_s) | (step <= 0)) + 1
+    breaks = np.flatnonzero(piece_breaks(np.diff(time_s), dt_s)) + 1
     edges = np.concatenate(([0], breaks, [len(time_s)]))
     return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
+def piece_breaks(step_s: np.ndarray, dt_s: float) -> np.ndarray:
+    """Per time step (s): does a new piece start after it (a gap > 1.5 dt, or time not increasing)?"""
+    return (step_s > 1.5 * dt_s) | (step_s <= 0)
 
 
 def sample_interval(time_s: np.ndarray) -> float:

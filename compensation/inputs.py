@@ -80,12 +80,18 @@ def filtered(time_s: np.ndarray, values: np.ndarray, lowpass: LowPass, dt_s: flo
     dt_s = dt_s or sample_interval(time_s)
     out = np.full(len(values), np.nan)
     for span in measured_spans(time_s, values, dt_s):
-        x, t = values[span], time_s[span]
-        known = np.isfinite(x)
-        if not known.all():
-            x = np.interp(t, t[known], x[known])
-        out[span] = lowpass.apply(x, dt_s)
+        out[span] = lowpass.apply(bridged(time_s[span], values[span]), dt_s)
     return out
+
+
+def bridged(time_s: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """`values` with each missing (non-finite) value linearly interpolated in time between its known
+    neighbours; the first and last values must be known. Each bridged value depends on those two
+    neighbours only, so bridging a run on its own gives the same bits as bridging the whole span."""
+    known = np.isfinite(values)
+    if known.all():
+        return values
+    return np.interp(time_s, time_s[known], values[known])
 
 
 def model_inputs(frame: pd.DataFrame, processing: Processing) -> ModelInputs:
