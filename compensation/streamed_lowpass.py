@@ -9,10 +9,11 @@ file at the rows' places; when the span ends its tail padding is filtered, and t
 the forward output back in reverse blocks and writes the filtered values over it.
 
 Memory: the block being fed, the span's first rows until they are enough to pad its head, a ring of
-its last pad + 1 rows for the tail (pad = 3 windows), the times of a missing-value run until its next
-known value, a reverse block of CHUNK_ROWS, and one (start, stop) per span. A span too short to be
-padded by full windows is filtered in memory by LowPass.apply itself. Values go through files read and
-written with os.pread/os.pwrite, not np.memmap (mapped pages count in the process's resident memory).
+its last pad + 1 rows for the tail (pad = 3 windows), a chunk of CHUNK_ROWS (reverse pass, bridging)
+and one (start, stop) per span. The times of a missing-value run wait for its next known value in the
+file, at the run's own rows. A span too short to be padded by full windows is filtered in memory by
+LowPass.apply itself. Values go through the file with os.pread/os.pwrite, not np.memmap (mapped pages
+count in the process's resident memory).
 """
 
 import os
@@ -48,7 +49,7 @@ class StreamedLowPass:
         self._last_time: float | None = None
         self._span: _Span | None = None      # the current piece's measured span, from its first known value
         self._known: tuple[float, float] = (np.nan, np.nan)   # its last known (time s, value)
-        self._gap = _Times()                 # times of the missing values after it, awaiting the next known
+        self._gap_rows = 0                   # missing values after it, awaiting the next known one
         self._spans: list[tuple[int, int]] = []
         self._finished = False
 
@@ -109,27 +110,44 @@ class StreamedLowPass:
                 return
             self._span = _Span(self._lowpass, self._dt_s, self._file, row + lead)
             time_s, values, known, row = time_s[lead:], values[lead:], known - lead, row + lead
-            self._known = (float(time_s[0]), float(values[0]))
         if len(known) == 0:
-            self._gap.add(time_s)
+            self._await(row, time_s)
             return
-        last = int(known[-1]) + 1   # rows [0, last) are bridged now; the rest wait for a known value
-        t = np.concatenate(([self._known[0]], self._gap.values(), time_s[:last]))
-        x = np.concatenate(([self._known[1]], np.full(len(self._gap), np.nan), values[:last]))
-        self._span.push(bridged(t, x)[1:])
+        first, last = int(known[0]), int(known[-1]) + 1
+        if first:
+            self._await(row, time_s[:first])
+        if self._gap_rows:   # the run since the last known value ends at this one
+            self._bridge_gap(float(time_s[first]), float(values[first]))
+        self._span.push(bridged(time_s[first:last], values[first:last]))
         self._known = (float(time_s[last - 1]), float(values[last - 1]))
-        self._gap = _Times()
-        self._gap.add(time_s[last:])
+        self._await(row + last, time_s[last:])
+
+    def _await(self, row: int, time_s: np.ndarray) -> None:
+        """Missing values after the span's last known one: their times wait in the file at their rows
+        (free until the run is bridged), so a long run costs no memory."""
+        self._file.write(row, time_s)
+        self._gap_rows += len(time_s)
+
+    def _bridge_gap(self, time_s: float, value: float) -> None:
+        """Bridge the waiting run up to the known value at `time_s`, by chunks: each bridged value
+        depends on the run's two known ends only."""
+        row = self._span.start + self._span.rows
+        for a in range(row, row + self._gap_rows, CHUNK_ROWS):
+            t = self._file.read(a, min(a + CHUNK_ROWS, row + self._gap_rows))
+            x = np.full(len(t) + 2, np.nan)
+            x[0], x[-1] = self._known[1], value
+            self._span.push(bridged(np.concatenate(([self._known[0]], t, [time_s])), x)[1:-1])
+        self._gap_rows = 0
 
     def _end_piece(self) -> None:
         """The piece ended: missing values after its last known one stay NaN; its span is filtered."""
         if self._span is None:
             return
         stop = self._span.start + self._span.rows
-        self._file.write_nan(stop, len(self._gap))
+        self._file.write_nan(stop, self._gap_rows)
         self._span.finish()
         self._spans.append((self._span.start, stop))
-        self._span, self._gap = None, _Times()
+        self._span, self._gap_rows = None, 0
 
 
 class FilteredSignal:
@@ -265,28 +283,6 @@ class _Ring:
         if self._count < len(self._buf):
             return self._buf[:self._count].copy()
         return np.concatenate((self._buf[self._pos:], self._buf[:self._pos]))
-
-
-class _Times:
-    """Times (s) of a run of missing values, kept as few arrays (one-row blocks would cost 100 B a row)."""
-
-    def __init__(self) -> None:
-        self._parts: list[np.ndarray] = []
-        self._rows = 0
-
-    def add(self, time_s: np.ndarray) -> None:
-        if len(time_s) == 0:
-            return
-        self._parts.append(np.array(time_s))
-        self._rows += len(time_s)
-        if len(self._parts) > 64:
-            self._parts = [np.concatenate(self._parts)]
-
-    def values(self) -> np.ndarray:
-        return np.concatenate(self._parts) if self._parts else np.zeros(0)
-
-    def __len__(self) -> int:
-        return self._rows
 
 
 class _RowFile:

@@ -198,9 +198,20 @@ def test_close_removes_the_files_in_the_workdir(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_nan_run_longer_than_a_bridging_chunk_is_bridged_bit_for_bit(tmp_path):
+    time_s = np.arange(200_000.0)
+    values = np.cos(time_s / 3000.0)
+    values[20_000:170_000] = np.nan   # 150,000 rows: bridged in 65,536-row chunks
+    values[-70_000:-1] = np.nan       # a trailing run left NaN, then one known value ends it
+    for blocks in ([1000], [100_000], [33, 150_001]):
+        with streamed(time_s, values, LowPass(60.0), 1.0, tmp_path, blocks) as result:
+            assert_same_bits(result.read(0, len(time_s)), filtered(time_s, values, LowPass(60.0), 1.0))
+
+
 def test_memory_does_not_grow_with_the_signal_length(tmp_path):
     """Peak traced allocations while streaming 300,000 and 1,200,000 rows (1 Hz, 1800 s low-pass,
-    10,000-row blocks, a 50,000-row NaN run inside a span): the same, and far below the signal."""
+    10,000-row blocks, NaN runs of a quarter of the signal inside a span and at its end): the same,
+    and far below the signal's own size."""
     def peak(n):
         time_s = np.arange(float(n))
         block = 10_000
@@ -209,13 +220,13 @@ def test_memory_does_not_grow_with_the_signal_length(tmp_path):
         for a in range(0, n, block):
             t = time_s[a:a + block]
             x = np.sin(t / 5000.0)
-            x[(t > n / 2) & (t < n / 2 + 50_000)] = np.nan
+            x[((t > n / 4) & (t < n / 2)) | (t > 3 * n / 4)] = np.nan
             stream.feed(t, x)
         stream.finish().close()
         _, top = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         return top
     short, long = peak(300_000), peak(1_200_000)
-    # the NaN run's times (400 kB) and one reverse block's copies dominate; the long signal is 9.6 MB
+    # one 65,536-row chunk's copies (the reverse pass, the bridging) dominate; the long signal is 9.6 MB
     assert long < 1.1 * short + 100_000
     assert long < 4_000_000
