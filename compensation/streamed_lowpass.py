@@ -35,7 +35,7 @@ from compensation.filters import (
 )
 from compensation.inputs import bridged
 
-CHUNK_ROWS = 1 << 16   # rows per reverse block and per NaN write (512 KiB of float64)
+CHUNK_ROWS = 1 << 16   # rows per reverse block, bridged chunk and NaN write (512 KiB of float64)
 _ROW = np.dtype(np.float64).itemsize
 
 
@@ -221,7 +221,7 @@ class _Span:
         if self._sos is None:
             self._file.write(self.start + self.rows, x)
         elif self._buffered is not None:
-            self._buffered.append(x)
+            self._buffered.append(np.array(x))   # a copy: x may be a view of the caller's block
             self._buffered_rows += len(x)
             if self._buffered_rows >= self._stream_from:
                 first = np.concatenate(self._buffered)

@@ -177,6 +177,18 @@ def test_read_and_derivative_of_sub_ranges_are_those_of_the_whole(tmp_path):
             result.read(0, n + 1)
 
 
+def test_a_block_reused_by_the_caller_after_feed_changes_nothing(tmp_path):
+    time_s = np.arange(3000.0)
+    values = np.sin(time_s / 100.0)
+    stream = StreamedLowPass(LowPass(60.0), 1.0, tmp_path)
+    t, x = np.empty(50), np.empty(50)   # one buffer, refilled block after block (as a file reader does)
+    for a in range(0, 3000, 50):
+        t[:], x[:] = time_s[a:a + 50], values[a:a + 50]
+        stream.feed(t, x)
+    with stream.finish() as result:
+        assert_same_bits(result.read(0, 3000), filtered(time_s, values, LowPass(60.0), 1.0))
+
+
 def test_an_empty_signal_has_no_rows(tmp_path):
     stream = StreamedLowPass(LowPass(), 1.0, tmp_path)
     stream.feed(np.zeros(0), np.zeros(0))
