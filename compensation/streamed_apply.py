@@ -1,0 +1,233 @@
+"""`apply` and `evaluate_run` of one run read block by block: memory bounded whatever its length.
+
+A run too long to hold (weeks at 1 Hz, days at 10 Hz) is read in row blocks, four times over:
+1. its time steps (the nominal step of all rows and of the valid rows, as `sample_interval` takes
+   them; a CSV's checks run here, so bad input is refused before anything is written);
+2. the temperatures, into zero-phase low-passes kept on disk (compensation.streamed_lowpass);
+3. B_TC per row onto disk, and the per-segment sums an Omega_0 estimated per segment needs;
+4. the output rows, written as they are made, and the residuals into the metric windows.
+The results equal the in-memory `apply` and `evaluate_run` (tests/test_streamed_apply.py).
+"""
+
+import tempfile
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from compensation.apply import compensated_table
+from compensation.evaluate import Comparison, RunEvaluation
+from compensation.fit import Fit
+from compensation.inputs import Processing, segments, valid_rows
+from compensation.load import LoadWarning
+from compensation.models import ModelInputs
+from compensation.streamed_lowpass import FilteredSignal, StreamedLowPass
+from compensation.streamed_window import DiskArray, StreamedWindow
+from compensation.time_steps import TimeSteps
+
+BLOCK_ROWS = 1 << 18   # rows per block of a run held in memory
+
+
+class FrameBlocks:
+    """A run already in memory (a loaded recording) seen as row blocks, like a CsvBlocks."""
+
+    def __init__(self, frame: pd.DataFrame, rows: int = BLOCK_ROWS):
+        self._frame = frame
+        self._rows = rows
+        self.columns = list(frame.columns)
+        self.name = str(frame.attrs.get("name", ""))
+
+    def __iter__(self) -> Iterator[pd.DataFrame]:
+        for start in range(0, len(self._frame), self._rows):
+            yield self._frame.iloc[start:start + self._rows]
+
+
+@dataclass(frozen=True)
+class _Shape:
+    rows: int
+    dt_s: float          # nominal step of all rows (the temperatures' filters)
+    valid_dt_s: float    # nominal step of the valid rows (the residuals' filters)
+    labels: dict         # segment number -> name
+
+
+def apply_streamed(fit: Fit, blocks: Iterable[pd.DataFrame], write: Callable[[pd.DataFrame], None],
+                   name: str) -> RunEvaluation:
+    """Write the compensated rows of the run `blocks` yields (re-iterable) through `write`, block by
+    block, and return the run's raw vs compensated metrics."""
+    processing = fit.processing
+    with tempfile.TemporaryDirectory(prefix="gyrobench-apply-") as tmp:
+        workdir = Path(tmp)
+        shape = _survey(blocks, processing)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", LoadWarning)   # the survey said them once
+            inputs = _filtered_inputs(blocks, processing, shape.dt_s, workdir)
+            try:
+                bias_path = workdir / "bias_tc.f64"
+                sums = _bias_tc(blocks, fit, inputs, bias_path)
+            finally:
+                for signal in inputs.values():
+                    signal.close()
+            return _write_and_measure(blocks, processing, shape, bias_path, sums, write, workdir, name)
+
+
+def _survey(blocks: Iterable[pd.DataFrame], processing: Processing) -> _Shape:
+    used = (processing.model1_sensor, *processing.dt_pair, processing.housing_sensor)
+    every, valid = TimeSteps(), TimeSteps()
+    labels: dict = {}
+    for block in blocks:
+        if missing := [c for c in dict.fromkeys(used) if c not in block]:
+            raise ValueError(f"{block.attrs.get('name', 'the data')}: no temperature column "
+                             f"{', '.join(missing)} (a logger channel the run did not record?)")
+        time_s = block["time_s"].to_numpy(dtype=np.float64)
+        every.add(time_s)
+        valid.add(time_s[valid_rows(block)])
+        labels = block.attrs.get("segment_labels", labels)
+    return _Shape(every.rows, _nominal(every), _nominal(valid), labels)
+
+
+def _nominal(steps: TimeSteps) -> float:
+    """The nominal sample interval, s (compensation.filters.sample_interval over the whole column)."""
+    dt_s = steps.median(positive_only=True)
+    if not np.isfinite(dt_s):
+        raise ValueError("need at least two increasing time stamps to know the sample interval")
+    return dt_s
+
+
+def _filtered_inputs(blocks: Iterable[pd.DataFrame], processing: Processing, dt_s: float,
+                     workdir: Path) -> dict[str, FilteredSignal]:
+    """The low-passed dT, model (1) temperature and T_K of every row, on disk."""
+    first, second = processing.dt_pair
+    signals = {"dt": lambda b: _column(b, first) - _column(b, second),
+               "temperature": lambda b: _column(b, processing.model1_sensor),
+               "housing": lambda b: _column(b, processing.housing_sensor)}
+    filters = {key: StreamedLowPass(processing.lowpass, dt_s, workdir / key) for key in signals}
+    for block in blocks:
+        time_s = _column(block, "time_s")
+        for key, values in signals.items():
+            filters[key].feed(time_s, values(block))
+    return {key: f.finish() for key, f in filters.items()}
+
+
+def _bias_tc(blocks: Iterable[pd.DataFrame], fit: Fit, inputs: dict[str, FilteredSignal],
+             path: Path) -> dict[str, dict[int, list[float]]]:
+    """B_TC of every row onto `path`; per segment label, the [sum, count] of the valid rows' rate
+    and rate - B_TC (for Omega_0 estimated per segment)."""
+    sums: dict[str, dict[int, list[float]]] = {"raw": {}, "compensated": {}}
+    start = 0
+    with open(path, "wb") as out:
+        for block in blocks:
+            stop = start + len(block)
+            bias = fit.bias_tc_of(ModelInputs(
+                temperature_c=inputs["temperature"].read(start, stop), dt_c=inputs["dt"].read(start, stop),
+                grad_c_per_s=inputs["dt"].derivative(start, stop), housing_c=inputs["housing"].read(start, stop),
+                uptime_s=_column(block, "time_s")))
+            bias.astype(np.float64).tofile(out)
+            rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
+            for side, values in (("raw", rate), ("compensated", rate - bias)):
+                for label in np.unique(seg[mask]):
+                    use = mask & (seg == label)
+                    total = sums[side].setdefault(int(label), [0.0, 0])
+                    total[0] += float(values[use].sum())
+                    total[1] += int(use.sum())
+            start = stop
+    return sums
+
+
+def _reference(block: pd.DataFrame, processing: Processing, side_sums: dict[int, list[float]]) -> np.ndarray:
+    """Omega_0 per row (compensation.inputs.omega0), from the column or the per-segment means."""
+    if processing.omega0 == "given":
+        if "omega0_dph" not in block:
+            raise ValueError("the data has no omega0_dph column (no table angles or reference rate); "
+                             "use omega0 estimated per segment (--omega0 segment)")
+        return _column(block, "omega0_dph")
+    means = {label: total / count for label, (total, count) in side_sums.items() if count}
+    labels, row_label = np.unique(segments(block), return_inverse=True)
+    return np.array([means.get(int(s), np.nan) for s in labels], dtype=np.float64)[row_label]
+
+
+class _Side:
+    """One residual (raw or compensated) of a run: its low-pass over the valid rows and its windows."""
+
+    def __init__(self, key: str, shape: _Shape, processing: Processing, workdir: Path):
+        self._key, self._workdir, self._dt_s = key, workdir, shape.valid_dt_s
+        self.lowpass = StreamedLowPass(processing.lowpass, shape.valid_dt_s, workdir / f"{key}-lowpass")
+        self.windows: dict[int | None, StreamedWindow] = {None: self._window("whole")}
+
+    def _window(self, label: str) -> StreamedWindow:
+        return StreamedWindow(self._workdir / f"{self._key}-{label}.f64", self._dt_s)
+
+    def add(self, time_s: np.ndarray, residual: np.ndarray, seg: np.ndarray) -> None:
+        self.lowpass.feed(time_s, residual)
+        self.windows[None].add(residual)
+        for label in dict.fromkeys(seg.tolist()):
+            if label >= 0:
+                if label not in self.windows:
+                    self.windows[label] = self._window(f"segment{label}")
+                self.windows[label].add(residual[seg == label])
+
+    def add_filtered(self, runs: list[tuple[int, int, int]]) -> None:
+        """The filtered residual into each window: `runs` are (start, stop, segment) of valid rows."""
+        filtered = self.lowpass.finish()
+        try:
+            for start, stop, label in runs:
+                for a in range(start, stop, BLOCK_ROWS):
+                    values = filtered.read(a, min(a + BLOCK_ROWS, stop))
+                    self.windows[None].add_filtered(values)
+                    if label >= 0:
+                        self.windows[label].add_filtered(values)
+        finally:
+            filtered.close()
+
+
+def _write_and_measure(blocks: Iterable[pd.DataFrame], processing: Processing, shape: _Shape, bias_path: Path,
+                       sums: dict, write: Callable[[pd.DataFrame], None], workdir: Path, name: str) -> RunEvaluation:
+    sides = {key: _Side(key, shape, processing, workdir) for key in ("raw", "compensated")}
+    runs: list[tuple[int, int, int]] = []   # valid rows by segment, run-length coded
+    bias_tc = DiskArray(bias_path, shape.rows)
+    start = valid_start = 0
+    try:
+        for block in blocks:
+            stop = start + len(block)
+            bias = bias_tc[start:stop]
+            reference = _reference(block, processing, sums["compensated"])
+            write(compensated_table(block, reference, bias))
+            rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
+            raw = rate - _reference(block, processing, sums["raw"])
+            residuals = {"raw": raw[mask], "compensated": (rate - reference - bias)[mask]}
+            time_s, seg = _column(block, "time_s")[mask], seg[mask]
+            for key, side in sides.items():
+                side.add(time_s, residuals[key], seg)
+            _extend_runs(runs, valid_start, seg)
+            start, valid_start = stop, valid_start + len(seg)
+    finally:
+        bias_tc.close()
+    for side in sides.values():
+        side.add_filtered(runs)
+    metrics = {key: {label: w.metrics() for label, w in side.windows.items()} for key, side in sides.items()}
+
+    def compare(label: int | None, title: str) -> Comparison:
+        return Comparison(title, metrics["raw"][label], metrics["compensated"][label])
+
+    per_segment = tuple(compare(s, str(shape.labels.get(int(s), s))) for s in sides["raw"].windows if s is not None)
+    return RunEvaluation(name, compare(None, "whole run"), per_segment)
+
+
+def _extend_runs(runs: list[tuple[int, int, int]], offset: int, seg: np.ndarray) -> None:
+    """Append the valid rows' segment labels (starting at valid row `offset`) as runs of one label."""
+    if len(seg) == 0:
+        return
+    edges = np.concatenate(([0], np.flatnonzero(seg[1:] != seg[:-1]) + 1, [len(seg)]))
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        label = int(seg[a])
+        if runs and runs[-1][2] == label and runs[-1][1] == offset + a:
+            runs[-1] = (runs[-1][0], offset + int(b), label)
+        else:
+            runs.append((offset + int(a), offset + int(b), label))
+
+
+def _column(block: pd.DataFrame, name: str) -> np.ndarray:
+    return block[name].to_numpy(dtype=np.float64)
+
