@@ -24,8 +24,9 @@ from compensation.fit import Fit
 from compensation.inputs import Processing, segments, valid_rows
 from compensation.load import LoadWarning
 from compensation.models import ModelInputs
+from compensation.row_file import RowFile
 from compensation.streamed_lowpass import FilteredSignal, StreamedLowPass
-from compensation.streamed_window import DiskArray, StreamedWindow
+from compensation.streamed_window import StreamedWindow
 from compensation.time_steps import TimeSteps
 
 BLOCK_ROWS = 1 << 18   # rows per block of a run held in memory
@@ -64,13 +65,16 @@ def apply_streamed(fit: Fit, blocks: Iterable[pd.DataFrame], write: Callable[[pd
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", LoadWarning)   # the survey said them once
             inputs = _filtered_inputs(blocks, processing, shape.dt_s, workdir)
+            bias_tc = RowFile(workdir, "bias_tc-")
             try:
-                bias_path = workdir / "bias_tc.f64"
-                sums = _bias_tc(blocks, fit, inputs, bias_path)
+                sums = _bias_tc(blocks, fit, inputs, bias_tc)
             finally:
                 for signal in inputs.values():
                     signal.close()
-            return _write_and_measure(blocks, processing, shape, bias_path, sums, write, workdir, name)
+            try:
+                return _write_and_measure(blocks, processing, shape, bias_tc, sums, write, workdir, name)
+            finally:
+                bias_tc.close()
 
 
 def _survey(blocks: Iterable[pd.DataFrame], processing: Processing) -> _Shape:
@@ -103,7 +107,7 @@ def _filtered_inputs(blocks: Iterable[pd.DataFrame], processing: Processing, dt_
     signals = {"dt": lambda b: _column(b, first) - _column(b, second),
                "temperature": lambda b: _column(b, processing.model1_sensor),
                "housing": lambda b: _column(b, processing.housing_sensor)}
-    filters = {key: StreamedLowPass(processing.lowpass, dt_s, workdir / key) for key in signals}
+    filters = {key: StreamedLowPass(processing.lowpass, dt_s, workdir) for key in signals}
     for block in blocks:
         time_s = _column(block, "time_s")
         for key, values in signals.items():
@@ -112,27 +116,26 @@ def _filtered_inputs(blocks: Iterable[pd.DataFrame], processing: Processing, dt_
 
 
 def _bias_tc(blocks: Iterable[pd.DataFrame], fit: Fit, inputs: dict[str, FilteredSignal],
-             path: Path) -> dict[str, dict[int, list[float]]]:
-    """B_TC of every row onto `path`; per segment label, the [sum, count] of the valid rows' rate
+             bias_tc: RowFile) -> dict[str, dict[int, list[float]]]:
+    """B_TC of every row into `bias_tc`; per segment label, the [sum, count] of the valid rows' rate
     and rate - B_TC (for Omega_0 estimated per segment)."""
     sums: dict[str, dict[int, list[float]]] = {"raw": {}, "compensated": {}}
     start = 0
-    with open(path, "wb") as out:
-        for block in blocks:
-            stop = start + len(block)
-            bias = fit.bias_tc_of(ModelInputs(
-                temperature_c=inputs["temperature"].read(start, stop), dt_c=inputs["dt"].read(start, stop),
-                grad_c_per_s=inputs["dt"].derivative(start, stop), housing_c=inputs["housing"].read(start, stop),
-                uptime_s=_column(block, "time_s")))
-            bias.astype(np.float64).tofile(out)
-            rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
-            for side, values in (("raw", rate), ("compensated", rate - bias)):
-                for label in np.unique(seg[mask]):
-                    use = mask & (seg == label)
-                    total = sums[side].setdefault(int(label), [0.0, 0])
-                    total[0] += float(values[use].sum())
-                    total[1] += int(use.sum())
-            start = stop
+    for block in blocks:
+        stop = start + len(block)
+        bias = fit.bias_tc_of(ModelInputs(
+            temperature_c=inputs["temperature"].read(start, stop), dt_c=inputs["dt"].read(start, stop),
+            grad_c_per_s=inputs["dt"].derivative(start, stop), housing_c=inputs["housing"].read(start, stop),
+            uptime_s=_column(block, "time_s")))
+        bias_tc.append(bias)
+        rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
+        for side, values in (("raw", rate), ("compensated", rate - bias)):
+            for label in np.unique(seg[mask]):
+                use = mask & (seg == label)
+                total = sums[side].setdefault(int(label), [0.0, 0])
+                total[0] += float(values[use].sum())
+                total[1] += int(use.sum())
+        start = stop
     return sums
 
 
@@ -153,11 +156,11 @@ class _Side:
 
     def __init__(self, key: str, shape: _Shape, processing: Processing, workdir: Path):
         self._key, self._workdir, self._dt_s = key, workdir, shape.valid_dt_s
-        self.lowpass = StreamedLowPass(processing.lowpass, shape.valid_dt_s, workdir / f"{key}-lowpass")
-        self.windows: dict[int | None, StreamedWindow] = {None: self._window("whole")}
+        self.lowpass = StreamedLowPass(processing.lowpass, shape.valid_dt_s, workdir)
+        self.windows: dict[int | None, StreamedWindow] = {None: self._window()}
 
-    def _window(self, label: str) -> StreamedWindow:
-        return StreamedWindow(self._workdir / f"{self._key}-{label}.f64", self._dt_s)
+    def _window(self) -> StreamedWindow:
+        return StreamedWindow(self._workdir, self._dt_s)
 
     def add(self, time_s: np.ndarray, residual: np.ndarray, seg: np.ndarray) -> None:
         self.lowpass.feed(time_s, residual)
@@ -165,7 +168,7 @@ class _Side:
         for label in dict.fromkeys(seg.tolist()):
             if label >= 0:
                 if label not in self.windows:
-                    self.windows[label] = self._window(f"segment{label}")
+                    self.windows[label] = self._window()
                 self.windows[label].add(residual[seg == label])
 
     def add_filtered(self, runs: list[tuple[int, int, int]]) -> None:
@@ -182,28 +185,24 @@ class _Side:
             filtered.close()
 
 
-def _write_and_measure(blocks: Iterable[pd.DataFrame], processing: Processing, shape: _Shape, bias_path: Path,
+def _write_and_measure(blocks: Iterable[pd.DataFrame], processing: Processing, shape: _Shape, bias_tc: RowFile,
                        sums: dict, write: Callable[[pd.DataFrame], None], workdir: Path, name: str) -> RunEvaluation:
     sides = {key: _Side(key, shape, processing, workdir) for key in ("raw", "compensated")}
     runs: list[tuple[int, int, int]] = []   # valid rows by segment, run-length coded
-    bias_tc = DiskArray(bias_path, shape.rows)
     start = valid_start = 0
-    try:
-        for block in blocks:
-            stop = start + len(block)
-            bias = bias_tc[start:stop]
-            reference = _reference(block, processing, sums["compensated"])
-            write(compensated_table(block, reference, bias))
-            rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
-            raw = rate - _reference(block, processing, sums["raw"])
-            residuals = {"raw": raw[mask], "compensated": (rate - reference - bias)[mask]}
-            time_s, seg = _column(block, "time_s")[mask], seg[mask]
-            for key, side in sides.items():
-                side.add(time_s, residuals[key], seg)
-            _extend_runs(runs, valid_start, seg)
-            start, valid_start = stop, valid_start + len(seg)
-    finally:
-        bias_tc.close()
+    for block in blocks:
+        stop = start + len(block)
+        bias = bias_tc[start:stop]
+        reference = _reference(block, processing, sums["compensated"])
+        write(compensated_table(block, reference, bias))
+        rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
+        raw = rate - _reference(block, processing, sums["raw"])
+        residuals = {"raw": raw[mask], "compensated": (rate - reference - bias)[mask]}
+        time_s, seg = _column(block, "time_s")[mask], seg[mask]
+        for key, side in sides.items():
+            side.add(time_s, residuals[key], seg)
+        _extend_runs(runs, valid_start, seg)
+        start, valid_start = stop, valid_start + len(seg)
     for side in sides.values():
         side.add_filtered(runs)
     metrics = {key: {label: w.metrics() for label, w in side.windows.items()} for key, side in sides.items()}

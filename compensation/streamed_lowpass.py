@@ -16,9 +16,6 @@ LowPass.apply itself. Values go through the file with os.pread/os.pwrite, not np
 count in the process's resident memory).
 """
 
-import os
-import tempfile
-import weakref
 from pathlib import Path
 
 import numpy as np
@@ -34,9 +31,7 @@ from compensation.filters import (
     time_derivative,
 )
 from compensation.inputs import bridged
-
-CHUNK_ROWS = 1 << 16   # rows per reverse block, bridged chunk and NaN write (512 KiB of float64)
-_ROW = np.dtype(np.float64).itemsize
+from compensation.row_file import CHUNK_ROWS, RowFile
 
 
 class StreamedLowPass:
@@ -44,7 +39,7 @@ class StreamedLowPass:
 
     def __init__(self, lowpass: LowPass, dt_s: float, workdir: Path) -> None:
         self._lowpass, self._dt_s = lowpass, dt_s
-        self._file = _RowFile(Path(workdir))
+        self._file = RowFile(Path(workdir), "lowpass-")
         self._rows = 0                       # rows fed so far
         self._last_time: float | None = None
         self._span: _Span | None = None      # the current piece's measured span, from its first known value
@@ -153,7 +148,7 @@ class StreamedLowPass:
 class FilteredSignal:
     """The filtered values of a streamed signal, in a file under the workdir (removed by close())."""
 
-    def __init__(self, file: "_RowFile", rows: int, spans: list[tuple[int, int]], dt_s: float) -> None:
+    def __init__(self, file: RowFile, rows: int, spans: list[tuple[int, int]], dt_s: float) -> None:
         self.rows = rows
         self._file, self._dt_s = file, dt_s
         self._starts = np.array([s for s, _ in spans], dtype=np.int64)
@@ -197,7 +192,7 @@ class FilteredSignal:
 class _Span:
     """One measured span's low-pass: its gap-free (bridged) values pushed in order, then finish()."""
 
-    def __init__(self, lowpass: LowPass, dt_s: float, file: "_RowFile", start: int) -> None:
+    def __init__(self, lowpass: LowPass, dt_s: float, file: RowFile, start: int) -> None:
         self.start, self.rows = start, 0
         self._lowpass, self._dt_s, self._file = lowpass, dt_s, file
         self._sos = lowpass.sections(dt_s)
@@ -283,43 +278,3 @@ class _Ring:
         if self._count < len(self._buf):
             return self._buf[:self._count].copy()
         return np.concatenate((self._buf[self._pos:], self._buf[:self._pos]))
-
-
-class _RowFile:
-    """float64 rows in a temporary file, written and read in place with os.pwrite / os.preadv."""
-
-    def __init__(self, workdir: Path) -> None:
-        fd, path = tempfile.mkstemp(prefix="lowpass-", suffix=".f64", dir=workdir)
-        self.path = Path(path)
-        self._fd = fd
-        self._remove = weakref.finalize(self, _remove, fd, self.path)
-
-    def write(self, row: int, x: np.ndarray) -> None:
-        view = memoryview(np.ascontiguousarray(x, dtype=np.float64)).cast("B")
-        offset = row * _ROW
-        while len(view):
-            done = os.pwrite(self._fd, view, offset)
-            view, offset = view[done:], offset + done
-
-    def write_nan(self, row: int, count: int) -> None:
-        for a in range(row, row + count, CHUNK_ROWS):
-            self.write(a, np.full(min(CHUNK_ROWS, row + count - a), np.nan))
-
-    def read(self, start: int, stop: int) -> np.ndarray:
-        out = np.empty(stop - start)
-        view = memoryview(out).cast("B")
-        offset = start * _ROW
-        while len(view):
-            done = os.preadv(self._fd, [view], offset)
-            if done == 0:
-                raise EOFError(f"{self.path}: rows [{start}, {stop}) were never written")
-            view, offset = view[done:], offset + done
-        return out
-
-    def close(self) -> None:
-        self._remove()
-
-
-def _remove(fd: int, path: Path) -> None:
-    os.close(fd)
-    path.unlink(missing_ok=True)

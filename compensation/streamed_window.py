@@ -8,56 +8,32 @@ differs from the in-memory path (a blockwise sum instead of numpy's pairwise one
 difference in the Allan values.
 """
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from compensation.allan import phase_oadev
 from compensation.metrics import NO_METRICS, ResidualMetrics, averaging_rows, stability_of_means, window_metrics
-
-_BYTES = np.dtype(np.float64).itemsize
-_READ_ROWS = 1 << 18   # rows per read when the residual is integrated to phase
-
-
-class DiskArray:
-    """A float64 file that slices like an array (os.pread: no mapped pages resident in memory)."""
-
-    def __init__(self, path: Path, rows: int):
-        self._fd = os.open(path, os.O_RDONLY)
-        self._rows = rows
-
-    def __len__(self) -> int:
-        return self._rows
-
-    def __getitem__(self, rows: slice) -> np.ndarray:
-        start, stop, _ = rows.indices(self._rows)
-        data = os.pread(self._fd, max(stop - start, 0) * _BYTES, start * _BYTES)
-        return np.frombuffer(data, dtype=np.float64)
-
-    def close(self) -> None:
-        os.close(self._fd)
+from compensation.row_file import CHUNK_ROWS, RowFile
 
 
 class StreamedWindow:
     """One window (a whole run or a segment) of one residual (raw or compensated)."""
 
-    def __init__(self, path: Path, dt_s: float):
-        self._path = path
-        self._file = open(path, "wb")
+    def __init__(self, workdir: Path, dt_s: float):
+        self._workdir = workdir
+        self._residual = RowFile(workdir, "residual-")
         self._dt_s = dt_s
         self._per = averaging_rows(dt_s)
         self._pending = np.zeros(0)     # rows of an unfinished 100 s average
         self._means: list[np.ndarray] = []
-        self._rows = 0
         self._total = 0.0
         self._low = np.inf
         self._high = -np.inf
 
     def add(self, residual: np.ndarray) -> None:
         """The window's next residual rows (deg/h, unfiltered)."""
-        residual.astype(np.float64, copy=False).tofile(self._file)
-        self._rows += len(residual)
+        self._residual.append(residual)
         self._total += float(residual.sum())
         rows = np.concatenate((self._pending, residual))
         n = len(rows) // self._per
@@ -72,32 +48,29 @@ class StreamedWindow:
 
     def metrics(self) -> ResidualMetrics:
         """The window's metrics, as residual_metrics gives them for the whole residual at once."""
-        self._file.close()
-        if self._rows == 0:
-            return NO_METRICS
-        phase_path = self._path.with_suffix(".phase")
-        self._write_phase(phase_path)
-        phase = DiskArray(phase_path, self._rows + 1)
+        rows = len(self._residual)
         try:
-            ad = phase_oadev(phase, 1.0 / self._dt_s)
+            if rows == 0:
+                return NO_METRICS
+            phase = self._phase()
+            try:
+                ad = phase_oadev(phase, 1.0 / self._dt_s)
+            finally:
+                phase.close()
         finally:
-            phase.close()
-            phase_path.unlink()
-            self._path.unlink()
+            self._residual.close()
         return window_metrics(float(self._high - self._low), stability_of_means(np.concatenate(self._means)),
-                              ad, self._rows * self._dt_s)
+                              ad, rows * self._dt_s)
 
-    def _write_phase(self, path: Path) -> None:
-        """x[0] = 0, x[k] = sum(y[:k] - mean): the residual integrated, read and written in blocks."""
-        mean = self._total / self._rows
-        residual = DiskArray(self._path, self._rows)
-        try:
-            with open(path, "wb") as out:
-                np.zeros(1).tofile(out)
-                carry = 0.0
-                for start in range(0, self._rows, _READ_ROWS):
-                    x = np.cumsum(np.concatenate(([carry], residual[start:start + _READ_ROWS] - mean)))[1:]
-                    x.tofile(out)
-                    carry = float(x[-1])
-        finally:
-            residual.close()
+    def _phase(self) -> RowFile:
+        """x[0] = 0, x[k] = sum(y[:k] - mean): the residual integrated, read and written in chunks."""
+        rows = len(self._residual)
+        mean = self._total / rows
+        phase = RowFile(self._workdir, "phase-")
+        phase.append(np.zeros(1))
+        carry = 0.0
+        for start in range(0, rows, CHUNK_ROWS):
+            x = np.cumsum(np.concatenate(([carry], self._residual.read(start, min(start + CHUNK_ROWS, rows)) - mean)))
+            phase.append(x[1:])
+            carry = float(x[-1])
+        return phase

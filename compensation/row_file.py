@@ -1,0 +1,67 @@
+"""float64 rows in a temporary file, written and read in place: what a run streamed block by block
+keeps per row (filtered signals, B_TC, residuals, phase) lives on disk, not in the process.
+
+os.pwrite / os.preadv rather than numpy.memmap: mapped pages count in the process's resident memory.
+"""
+
+import os
+import tempfile
+import weakref
+from pathlib import Path
+
+import numpy as np
+
+CHUNK_ROWS = 1 << 16   # rows per chunk a caller reads or writes at a time (512 KiB of float64)
+_ROW = np.dtype(np.float64).itemsize
+
+
+class RowFile:
+    """A float64 column on disk; it slices like an array (rows [a, b)), so `phase_oadev` reads it."""
+
+    def __init__(self, workdir: Path, prefix: str = "rows-") -> None:
+        fd, path = tempfile.mkstemp(prefix=prefix, suffix=".f64", dir=workdir)
+        self.path = Path(path)
+        self._fd = fd
+        self._remove = weakref.finalize(self, _remove, fd, self.path)
+        self.rows = 0   # one past the last row written
+
+    def write(self, row: int, x: np.ndarray) -> None:
+        view = memoryview(np.ascontiguousarray(x, dtype=np.float64)).cast("B")
+        self.rows = max(self.rows, row + len(x))
+        offset = row * _ROW
+        while len(view):
+            done = os.pwrite(self._fd, view, offset)
+            view, offset = view[done:], offset + done
+
+    def append(self, x: np.ndarray) -> None:
+        self.write(self.rows, x)
+
+    def write_nan(self, row: int, count: int) -> None:
+        for a in range(row, row + count, CHUNK_ROWS):
+            self.write(a, np.full(min(CHUNK_ROWS, row + count - a), np.nan))
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        out = np.empty(stop - start)
+        view = memoryview(out).cast("B")
+        offset = start * _ROW
+        while len(view):
+            done = os.preadv(self._fd, [view], offset)
+            if done == 0:
+                raise EOFError(f"{self.path}: rows [{start}, {stop}) were never written")
+            view, offset = view[done:], offset + done
+        return out
+
+    def __len__(self) -> int:
+        return self.rows
+
+    def __getitem__(self, rows: slice) -> np.ndarray:
+        start, stop, _ = rows.indices(self.rows)
+        return self.read(start, max(start, stop))
+
+    def close(self) -> None:
+        self._remove()
+
+
+def _remove(fd: int, path: Path) -> None:
+    os.close(fd)
+    path.unlink(missing_ok=True)
