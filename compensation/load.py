@@ -37,6 +37,7 @@ from compensation.recording_reader import NotARecording, RecordingReader
 from compensation.run_folder import recording_files  # re-exported: callers import it from here too
 from compensation.sample_block import SampleBlock
 from compensation.schema import META_BENCH, META_GYRO, META_RECOVERY, META_UNIT
+from compensation.time_steps import TimeSteps
 
 CANONICAL_COLUMNS = REQUIRED_COLUMNS + ("omega0_dph", "segment")
 TABLE_MOVING_DPS = 0.01   # table axis rate above which the table counts as moving, deg/s
@@ -143,33 +144,104 @@ def load_csv(path: str | Path, column_map: dict[str, str] | None = None) -> pd.D
 
     Only the canonical columns are read, straight to float64 by pyarrow's parser (threaded) while
     the file's SHA-256 is computed alongside; a file the fast parse refuses, or one with infinite
-    cells, is read again as text column by column to name the offending cell."""
+    cells, is read again as text column by column to name the offending cell. The checks are
+    CsvChecks fed the whole frame as one block (compensation.csv_blocks feeds it many)."""
     path = Path(path)
-    mapping = column_map or {}
     with ThreadPoolExecutor(max_workers=1) as pool:
         digest = pool.submit(sha256, path)   # hashing releases the GIL: it overlaps the parse
-        header = _header(path)
-        source = {c: mapping.get(c, c) for c in CANONICAL_COLUMNS}
-        missing = [f"{c}" + (f" (mapped from {source[c]!r})" if c in mapping else "")
-                   for c in REQUIRED_COLUMNS if source[c] not in header]
-        if missing:
-            raise LoadError(f"{path}: missing column(s) {', '.join(missing)}; the file has "
-                            f"{', '.join(header)}; map names with --map canonical=source")
-        used = {c: source[c] for c in CANONICAL_COLUMNS if source[c] in header}
+        used = csv_columns(path, column_map)
         frame = _read_frame(path, used)
-        for canonical, name in used.items():
-            _check_missing(path, canonical, name, frame[canonical].to_numpy())
         sources = [{"path": str(path), "sha256": digest.result()}]
-    _check_time(path, frame["time_s"].to_numpy())
-    if "segment" in frame:
-        seg = frame["segment"].to_numpy()
-        bad = np.flatnonzero(np.isfinite(seg) & (seg != np.round(seg)))
-        if len(bad):
-            raise LoadError(f"{path}, row {bad[0] + 2}, column {source['segment']!r}: segment label "
-                            f"{seg[bad[0]]} is not an integer")
-        frame["segment"] = np.where(np.isfinite(seg), seg, NO_SEGMENT).astype(np.int64)
+    checks = CsvChecks(path, used)
+    checks.check(frame)
+    checks.finish(stacklevel=3)   # the caller of load
     frame.attrs.update(name=path.stem, sources=sources, segment_labels={})
     return frame
+
+
+def csv_columns(path: Path, column_map: dict[str, str] | None) -> dict[str, str]:
+    """The canonical columns the file has, each with its name in the file (mapped or not); refuses a
+    file without every required column."""
+    mapping = column_map or {}
+    header = _header(path)
+    source = {c: mapping.get(c, c) for c in CANONICAL_COLUMNS}
+    missing = [f"{c}" + (f" (mapped from {source[c]!r})" if c in mapping else "")
+               for c in REQUIRED_COLUMNS if source[c] not in header]
+    if missing:
+        raise LoadError(f"{path}: missing column(s) {', '.join(missing)}; the file has "
+                        f"{', '.join(header)}; map names with --map canonical=source")
+    return {c: source[c] for c in CANONICAL_COLUMNS if source[c] in header}
+
+
+class CsvChecks:
+    """load_csv's checks of a canonical CSV's rows, fed in file order in one block or many: the
+    first bad row (empty time stamp, time not increasing, segment not an integer) is refused as
+    soon as its block is seen, so any split of the file refuses the same row with the same text;
+    empty cells and gaps are counted over all blocks and warned of by `finish`. `check` turns the
+    segment column into integers (NO_SEGMENT for empty cells) in place."""
+
+    def __init__(self, path: Path, used: dict[str, str]):
+        self.path, self.used = path, used
+        self.rows = 0                   # rows checked so far
+        self.steps = TimeSteps()        # time_s steps, s: the nominal step and the gaps
+        self._empty: dict[str, tuple[int, int]] = {}   # canonical column -> (empty cells, first row)
+        self._last_time = np.nan        # the previous block's last time stamp, s
+
+    def check(self, block: pd.DataFrame) -> None:
+        """The next rows, float64 in the canonical columns of `used`."""
+        start = self.rows
+        time_s = block["time_s"].to_numpy()
+        refusals = []   # (row, message) of each check's first bad row in this block; the first row wins
+        for canonical, name in self.used.items():
+            empty = np.isnan(block[canonical].to_numpy())
+            if not empty.any():
+                continue
+            first = start + int(np.argmax(empty))
+            if canonical == "time_s":
+                refusals.append((first, f"{self.path}, row {first + 2}, column {name!r}: empty or NaN time stamp"))
+            else:
+                count, seen_first = self._empty.get(canonical, (0, first))
+                self._empty[canonical] = (count + int(empty.sum()), seen_first)
+        self.steps.add(time_s)
+        back = self.steps.first_at_most(0.0)
+        if back is not None:
+            i = back[1] - start   # the block's row that does not follow the one before it
+            before = time_s[i - 1] if i > 0 else self._last_time
+            refusals.append((back[1], f"{self.path}, row {back[1] + 2}, column 'time_s': time {time_s[i]:g} s "
+                                      f"does not follow {before:g} s (time must increase)"))
+        if "segment" in block:
+            seg = block["segment"].to_numpy()
+            bad = np.isfinite(seg) & (seg != np.round(seg))
+            if bad.any():
+                i = int(np.argmax(bad))
+                refusals.append((start + i, f"{self.path}, row {start + i + 2}, column {self.used['segment']!r}: "
+                                            f"segment label {seg[i]} is not an integer"))
+            block["segment"] = np.where(np.isfinite(seg), seg, NO_SEGMENT).astype(np.int64)
+        if refusals:
+            raise LoadError(min(refusals, key=lambda r: r[0])[1])   # min keeps the earlier check on a tie
+        self.rows += len(block)
+        if len(time_s):
+            self._last_time = float(time_s[-1])
+
+    def finish(self, stacklevel: int = 1) -> None:
+        """Warn of the empty cells of each column and of the gaps in time_s, over all rows checked.
+        `stacklevel` as warnings.warn's, 1 being the caller of finish."""
+        for canonical, name in self.used.items():
+            if canonical in self._empty:
+                count, first = self._empty[canonical]
+                warnings.warn(LoadWarning(f"{self.path}, column {name!r}: {count} empty or NaN cell(s), first "
+                                          f"at row {first + 2}; those rows are left out of fits and metrics"),
+                              stacklevel=stacklevel + 1)
+        if self.steps.count:
+            nominal = self.steps.median()
+            gaps = self.steps.first_above(GAP_FACTOR * nominal)
+            if gaps is not None:
+                count, i = gaps
+                step, before = self.steps.occurrence(i)
+                warnings.warn(LoadWarning(
+                    f"{self.path}: {count} gap(s) in time_s; first at row {i + 2}: {step:g} s "
+                    f"after {before:g} s (nominal step {nominal:g} s); filters restart there"),
+                    stacklevel=stacklevel + 1)
 
 
 def _header(path: Path) -> list[str]:
@@ -186,23 +258,28 @@ def _read_frame(path: Path, used: dict[str, str]) -> pd.DataFrame:
     table becomes the frame column by column, each freed as it goes (no second copy of the data)."""
     names = list(dict.fromkeys(used.values()))
     try:
-        table = pa_csv.read_csv(path, convert_options=pa_csv.ConvertOptions(
-            include_columns=names, column_types=dict.fromkeys(names, pa.float64()), null_values=[""]))
+        table = pa_csv.read_csv(path, convert_options=csv_convert_options(names))
     except pa.ArrowException:
         # a cell that is not a number, a ragged row, blanks in the header: the text path says which
-        return pd.DataFrame(dict(zip(used, _text_columns(path, list(used.values())), strict=True)))
+        return pd.DataFrame(dict(zip(used, text_columns(path, list(used.values())), strict=True)))
     read = table.to_pandas(split_blocks=True, self_destruct=True)
     del table
     infinite = [name for name in names if np.isinf(read[name].to_numpy()).any()]
     if infinite:
-        _text_columns(path, infinite)   # raises, naming the first infinite cell
+        text_columns(path, infinite)   # raises, naming the first infinite cell
     if len(names) == len(used):
         read.columns = list(used)   # renamed in place
         return read
     return pd.DataFrame({c: read[name] for c, name in used.items()})   # one file column under two names
 
 
-def _text_columns(path: Path, names: list[str]) -> list[np.ndarray]:
+def csv_convert_options(names: list[str]) -> pa_csv.ConvertOptions:
+    """pyarrow's parse of the columns `names` only, to float64, an empty cell null (NaN)."""
+    return pa_csv.ConvertOptions(include_columns=names, column_types=dict.fromkeys(names, pa.float64()),
+                                 null_values=[""])
+
+
+def text_columns(path: Path, names: list[str]) -> list[np.ndarray]:
     """Columns read as text and converted cell by cell (slow): refuses the first bad cell by its place."""
     try:
         raw = pd.read_csv(path, usecols=names, dtype=str, keep_default_na=False, skipinitialspace=True)
@@ -211,25 +288,20 @@ def _text_columns(path: Path, names: list[str]) -> list[np.ndarray]:
     columns = []
     for name in names:
         text = raw[name].str.strip()
-        values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
-        # an empty or NaN cell is a missing value; inf (written, or a number beyond float range) is bad
-        empty = ((text == "") | (text.str.lower() == "nan")).to_numpy()
-        _refuse_cells(path, name, text, np.isnan(values) & ~empty, "is not a number")
+        values, not_a_number = text_numbers(text)
+        _refuse_cells(path, name, text, not_a_number, "is not a number")
         _refuse_cells(path, name, text, np.isinf(values), "is not a finite number")
         columns.append(values)
     return columns
 
 
-def _check_missing(path: Path, canonical: str, name: str, values: np.ndarray) -> None:
-    """A column's missing cells (NaN: empty or written NaN): an error in time_s, else a warning."""
-    empty = np.isnan(values)
-    if empty.any():
-        first = int(np.flatnonzero(empty)[0])
-        if canonical == "time_s":
-            raise LoadError(f"{path}, row {first + 2}, column {name!r}: empty or NaN time stamp")
-        warnings.warn(LoadWarning(f"{path}, column {name!r}: {int(empty.sum())} empty or NaN cell(s), first "
-                                  f"at row {first + 2}; those rows are left out of fits and metrics"),
-                      stacklevel=4)
+def text_numbers(text: pd.Series) -> tuple[np.ndarray, np.ndarray]:
+    """A column's stripped cells as float64 and the mask of those that are not a number: an empty
+    or NaN cell is a missing value (NaN); inf (written, or a number beyond float range) is a number
+    the caller refuses."""
+    values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+    empty = ((text == "") | (text.str.lower() == "nan")).to_numpy()
+    return values, np.isnan(values) & ~empty
 
 
 def _refuse_cells(path: Path, name: str, text: pd.Series, bad_mask: np.ndarray, why: str) -> None:
@@ -238,24 +310,6 @@ def _refuse_cells(path: Path, name: str, text: pd.Series, bad_mask: np.ndarray, 
         # row numbers are file lines: line 1 is the header
         raise LoadError(f"{path}, row {bad[0] + 2}, column {name!r}: {text.iloc[bad[0]]!r} {why}"
                         + (f" ({len(bad)} such cells)" if len(bad) > 1 else ""))
-
-
-def _check_time(path: Path, time_s: np.ndarray) -> None:
-    step = np.diff(time_s)
-    back = np.flatnonzero(step <= 0)
-    if len(back):
-        i = back[0] + 1
-        raise LoadError(f"{path}, row {i + 2}, column 'time_s': time {time_s[i]:g} s does not follow "
-                        f"{time_s[i - 1]:g} s (time must increase)")
-    if len(step):
-        nominal = float(np.median(step))
-        gaps = np.flatnonzero(step > GAP_FACTOR * nominal)
-        if len(gaps):
-            i = gaps[0] + 1
-            warnings.warn(LoadWarning(
-                f"{path}: {len(gaps)} gap(s) in time_s; first at row {i + 2}: {step[i - 1]:g} s "
-                f"after {time_s[i - 1]:g} s (nominal step {nominal:g} s); filters restart there"),
-                stacklevel=3)
 
 
 # --- MCAP -----------------------------------------------------------------------------------------

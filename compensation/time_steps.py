@@ -16,6 +16,7 @@ class TimeSteps:
         self._steps = np.zeros(0)
         self._counts = np.zeros(0, dtype=np.int64)
         self._first = np.zeros(0, dtype=np.int64)   # index of the row that ends the step's first occurrence
+        self._before = np.zeros(0)   # time stamp before the step's first occurrence (s)
         self._last_time: float | None = None
         self.rows = 0
 
@@ -36,10 +37,13 @@ class TimeSteps:
         order = np.argsort(merged, kind="stable")   # earlier blocks first among equal steps
         merged = merged[order]
         rows = np.concatenate((self._first, first + offset))[order]
+        before = np.concatenate((self._before, head[first]))[order]
         tally = np.concatenate((self._counts, counts))[order]
         starts = np.flatnonzero(np.concatenate(([True], merged[1:] != merged[:-1])))
         self._steps = merged[starts]
-        self._first = np.minimum.reduceat(rows, starts)
+        # among equal steps the earlier block's entry comes first: its row is the first occurrence
+        self._first = rows[starts]
+        self._before = before[starts]
         self._counts = np.add.reduceat(tally, starts)
 
     @property
@@ -66,6 +70,12 @@ class TimeSteps:
     def first_above(self, limit: float) -> tuple[int, int] | None:
         """(count, first row) of the steps > limit (gaps); None when there is none."""
         return self._where(self._steps > limit)
+
+    def occurrence(self, row: int) -> tuple[float, float]:
+        """(step, time stamp before it) in s of the step first seen ending at `row`, a row that
+        first_above or first_at_most gave: the figures a message about that row quotes."""
+        k = int(np.flatnonzero(self._first == row)[0])
+        return float(self._steps[k]), float(self._before[k])
 
     def _where(self, mask: np.ndarray) -> tuple[int, int] | None:
         if not mask.any():
