@@ -37,7 +37,7 @@ from compensation.recording_reader import NotARecording, RecordingReader
 from compensation.run_folder import recording_files  # re-exported: callers import it from here too
 from compensation.sample_block import SampleBlock
 from compensation.schema import META_BENCH, META_GYRO, META_RECOVERY, META_UNIT
-from compensation.time_steps import TimeSteps
+from compensation.time_steps import ColumnSteps, TimeSteps
 
 CANONICAL_COLUMNS = REQUIRED_COLUMNS + ("omega0_dph", "segment")
 TABLE_MOVING_DPS = 0.01   # table axis rate above which the table counts as moving, deg/s
@@ -152,7 +152,7 @@ def load_csv(path: str | Path, column_map: dict[str, str] | None = None) -> pd.D
         used = csv_columns(path, column_map)
         frame = _read_frame(path, used)
         sources = [{"path": str(path), "sha256": digest.result()}]
-    checks = CsvChecks(path, used)
+    checks = CsvChecks(path, used, ColumnSteps())
     checks.check(frame)
     checks.finish(stacklevel=3)   # the caller of load
     frame.attrs.update(name=path.stem, sources=sources, segment_labels={})
@@ -178,12 +178,13 @@ class CsvChecks:
     first bad row (empty time stamp, time not increasing, segment not an integer) is refused as
     soon as its block is seen, so any split of the file refuses the same row with the same text;
     empty cells and gaps are counted over all blocks and warned of by `finish`. `check` turns the
-    segment column into integers (NO_SEGMENT for empty cells) in place."""
+    segment column into integers (NO_SEGMENT for empty cells) in place. The time_s steps (s: the
+    nominal step, the gaps) are kept by a TimeSteps, or for a whole frame given at once a ColumnSteps."""
 
-    def __init__(self, path: Path, used: dict[str, str]):
+    def __init__(self, path: Path, used: dict[str, str], steps: TimeSteps | ColumnSteps | None = None):
         self.path, self.used = path, used
         self.rows = 0                   # rows checked so far
-        self.steps = TimeSteps()        # time_s steps, s: the nominal step and the gaps
+        self.steps = TimeSteps() if steps is None else steps
         self._empty: dict[str, tuple[int, int]] = {}   # canonical column -> (empty cells, first row)
         self._last_time = np.nan        # the previous block's last time stamp, s
 

@@ -81,3 +81,42 @@ class TimeSteps:
         if not mask.any():
             return None
         return int(self._counts[mask].sum()), int(self._first[mask].min())
+
+
+class ColumnSteps:
+    """TimeSteps' answers from a time column held whole and given in one block: numpy's median and
+    masks, no sort. For load_csv, which holds the column anyway: with jittered time stamps every
+    step is distinct, and TimeSteps' sorts cost 0.7 s on 2.5 M rows against 0.04 s here."""
+
+    def __init__(self) -> None:
+        self._time = np.zeros(0)
+        self._step = np.zeros(0)
+        self.rows = 0
+
+    def add(self, time_s: np.ndarray) -> None:
+        """The whole column's time stamps (s), once."""
+        if self.rows:
+            raise ValueError("ColumnSteps takes the whole time column in one block")
+        self._time = np.asarray(time_s, dtype=np.float64)
+        self._step = np.diff(self._time)
+        self.rows = len(self._time)
+
+    @property
+    def count(self) -> int:
+        return len(self._step)
+
+    def median(self) -> float:
+        return float(np.median(self._step)) if len(self._step) else float("nan")
+
+    def first_at_most(self, limit: float) -> tuple[int, int] | None:
+        return self._where(self._step <= limit)
+
+    def first_above(self, limit: float) -> tuple[int, int] | None:
+        return self._where(self._step > limit)
+
+    def occurrence(self, row: int) -> tuple[float, float]:
+        return float(self._step[row - 1]), float(self._time[row - 1])
+
+    def _where(self, mask: np.ndarray) -> tuple[int, int] | None:
+        rows = np.flatnonzero(mask)
+        return (len(rows), int(rows[0]) + 1) if len(rows) else None

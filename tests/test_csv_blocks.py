@@ -28,8 +28,10 @@ def run() -> pd.DataFrame:
 
 
 def gappy(run: pd.DataFrame) -> pd.DataFrame:
-    """Empty cells in two columns, a gap early and a longer one late, segments with empty cells."""
+    """Time stamps with 0.1 ms jitter (every step distinct), a gap early and a longer one late, empty
+    cells in two columns and in the segments."""
     frame = run.drop(index=[*range(200, 230), *range(1200, 1290)]).reset_index(drop=True)
+    frame["time_s"] += np.random.default_rng(4).normal(0.0, 1e-4, len(frame))
     frame.loc[[17, 333, 1100], "t2_c"] = np.nan
     frame.loc[[900], "rate_dph"] = np.nan
     frame.loc[[5, 6, 700], "segment"] = np.nan
@@ -98,10 +100,12 @@ def test_a_second_iteration_gives_the_same_blocks_and_the_sources(tmp_path, run)
 
 
 def test_the_nominal_step_is_known_after_an_iteration(tmp_path, run) -> None:
-    source = CsvBlocks(write(tmp_path / "gappy.csv", gappy(run)), rows=100)
+    path = write(tmp_path / "gappy.csv", gappy(run))
+    source = CsvBlocks(path, rows=100)
     assert source.steps is None
     blocks_of(source)
-    assert source.steps.median() == 1.0 and source.steps.rows == ROWS - 120
+    assert source.steps.median() == np.median(np.diff(loaded(path)["time_s"])) != 1.0
+    assert source.steps.rows == ROWS - 120
 
 
 def warned(call) -> list[str]:
@@ -116,7 +120,7 @@ def test_warnings_are_load_csvs_issued_once_at_the_end(tmp_path, run, rows) -> N
     path = write(tmp_path / "gappy.csv", gappy(run))
     expected = warned(lambda: load_csv(path))
     assert len(expected) == 4   # t2_c, rate_dph and segment empty cells, gaps
-    assert "2 gap(s) in time_s; first at row 202: 31 s after 200 s (nominal step 1 s)" in expected[-1]
+    assert "2 gap(s) in time_s; first at row 202: 30.9999 s after 200 s (nominal step 1 s)" in expected[-1]
     source = CsvBlocks(path, rows=rows)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
