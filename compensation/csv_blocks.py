@@ -28,7 +28,8 @@ from compensation.load import (
 )
 from compensation.time_steps import TimeSteps
 
-PARSE_BLOCK_BYTES = 1 << 22   # bytes pyarrow parses at a time (4 MiB: about 50,000 rows at 1 Hz)
+PARSE_BLOCK_BYTES = 1 << 20   # bytes pyarrow parses at a time (about 12,000 rows at 1 Hz); its reader holds
+# some 60 times this (190 MB over the imports at 4 MiB, 67 MB at 1 MiB), and parses no faster with more
 
 
 class CsvBlocks:
@@ -142,9 +143,11 @@ def _row_tables(batches: pa_csv.CSVStreamingReader, rows: int) -> Iterator[pa.Ta
 
 
 def _frame(columns: dict[str, np.ndarray], used: dict[str, str], start: int) -> pd.DataFrame:
-    """A block under the canonical names (a file column mapped twice appears twice), index its rows."""
+    """A block under the canonical names (a file column mapped twice appears twice), index its rows;
+    the arrays become its columns as they are (not copied into one 2-D block)."""
     n = len(next(iter(columns.values())))
-    return pd.DataFrame({c: columns[name] for c, name in used.items()}, index=pd.RangeIndex(start, start + n))
+    return pd.DataFrame({c: columns[name] for c, name in used.items()}, index=pd.RangeIndex(start, start + n),
+                        copy=False)
 
 
 class _HashedFile:
