@@ -11,6 +11,7 @@ load.text_columns over the whole file (the only whole-file read, on error), as l
 
 import hashlib
 from collections.abc import Iterator
+from contextlib import closing
 from pathlib import Path
 
 import numpy as np
@@ -66,8 +67,8 @@ class CsvBlocks:
         used = csv_columns(self.path, self.column_map)
         self._columns = list(used)
         checks = CsvChecks(self.path, used)
-        with _HashedFile(self.path) if not self.sources else open(self.path, "rb") as file:
-            blocks = self._parsed(file, used)
+        with (_HashedFile(self.path) if not self.sources else open(self.path, "rb") as file,
+              closing(self._parsed(file, used)) as blocks):   # the parser stops before its file closes
             for block in blocks:
                 try:
                     checks.check(block)

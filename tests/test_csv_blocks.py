@@ -99,6 +99,19 @@ def test_a_second_iteration_gives_the_same_blocks_and_the_sources(tmp_path, run)
     assert first[0].attrs["sources"] == []   # not known before the file was read to its end
 
 
+def test_an_iteration_left_early_leaves_the_next_whole(tmp_path, run) -> None:
+    path = write(tmp_path / "gappy.csv", gappy(run))
+    source = CsvBlocks(path, rows=100)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for block in source:
+            if block.index.start == 300:
+                break
+    assert not caught and source.sources == [] and source.steps is None   # no warnings, no digest
+    pd.testing.assert_frame_equal(pd.concat(blocks_of(source)), loaded(path), check_exact=True)
+    assert source.sources == [{"path": str(path), "sha256": sha256(path)}]
+
+
 def test_the_nominal_step_is_known_after_an_iteration(tmp_path, run) -> None:
     path = write(tmp_path / "gappy.csv", gappy(run))
     source = CsvBlocks(path, rows=100)
