@@ -13,6 +13,7 @@ import hashlib
 from collections.abc import Iterator
 from contextlib import closing
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import pandas as pd
@@ -84,7 +85,7 @@ class CsvBlocks:
         checks.finish(stacklevel=2)
         self.steps = checks.steps
 
-    def _parsed(self, file, used: dict[str, str]) -> Iterator[pd.DataFrame]:
+    def _parsed(self, file: "_HashedFile | BinaryIO", used: dict[str, str]) -> Iterator[pd.DataFrame]:
         """The file's rows in blocks, float64 in the canonical columns, not yet checked."""
         names = list(dict.fromkeys(used.values()))
         done = 0
@@ -111,7 +112,7 @@ class CsvBlocks:
         try:
             for chunk in pd.read_csv(self.path, usecols=names, dtype=str, keep_default_na=False,
                                      skipinitialspace=True, chunksize=self.rows):
-                skip = max(start - row, 0)   # rows read before, by pyarrow
+                skip = max(start - row, 0)   # rows pyarrow gave (whole chunks: its blocks are `rows` long)
                 first, row = row + skip, row + len(chunk)
                 if row <= start:
                     continue
