@@ -126,3 +126,46 @@ def test_apply_names_each_rows_segment_beside_its_number(tmp_path) -> None:
     assert list(table.columns).index("segment_name") == list(table.columns).index("segment") + 1
     names = table.groupby("segment")["segment_name"].unique().map(list).to_dict()
     assert names[0] == ["warmup_+20"] and names[4] == ["plateau_+50"]
+
+
+def test_apply_streams_a_csv_to_the_in_memory_result(calibration, csvs, tmp_path, monkeypatch) -> None:
+    import compensation as comp
+    from compensation import streamed_apply
+    monkeypatch.setattr(streamed_apply, "BLOCK_ROWS", 4096)
+    monkeypatch.setattr(apply_command, "CSV_BLOCK_ROWS", 3001)   # blocks that do not divide the run
+    out = tmp_path / "compensated.csv"
+    args = parse("apply", calibration, csvs[1], "--out", out)
+    assert args.func(args) == 0
+    expected = comp.apply(comp.read_calibration(calibration), comp.load(csvs[1]))
+    table = pd.read_csv(out)
+    assert len(table) == len(expected)
+    for column in expected.columns:
+        np.testing.assert_allclose(table[column], expected[column], atol=5e-7, err_msg=column)   # %.6f
+
+
+def test_apply_refuses_a_bad_cell_in_a_late_block_and_leaves_no_output(calibration, csvs, tmp_path, monkeypatch,
+                                                                       capsys) -> None:
+    monkeypatch.setattr(apply_command, "CSV_BLOCK_ROWS", 1000)
+    lines = csvs[1].read_text().splitlines()
+    row = 15_000                                                   # data row 15000: file line 15002
+    cells = lines[row + 1].split(",")
+    cells[1] = "12..5"
+    lines[row + 1] = ",".join(cells)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "compensated.csv"
+    out.write_text("an earlier result\n")
+    args = parse("apply", calibration, csvs[1], bad, "--out", out)
+    assert args.func(args) == 2
+    assert f"{bad}, row {row + 2}, column 'rate_dph': '12..5' is not a number" in capsys.readouterr().err
+    assert out.read_text() == "an earlier result\n"               # not overwritten by a half result
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.csv", "compensated.csv"]   # no .partial left
+
+
+def test_apply_of_several_runs_names_each_rows_run(calibration, csvs, tmp_path) -> None:
+    out = tmp_path / "compensated.csv"
+    args = parse("apply", calibration, *csvs, "--out", out)
+    assert args.func(args) == 0
+    table = pd.read_csv(out)
+    assert table.groupby("run", sort=False).size().to_dict() == {"fit": 20000, "check": 20000}
+    assert list(table.columns) == ["time_s", "rate_dph", "omega0_dph", "bias_tc_dph", "rate_comp_dph", "run"]

@@ -4,7 +4,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from bench.commands.fit import add_data_options, load_inputs, print_segments, reported_warnings
+from bench.commands.fit import add_data_options, print_segments, reported_warnings
 from bench.exit_codes import ExitCode
 
 
@@ -15,7 +15,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "(= rate - Omega_0 - B_TC, deg/h) per sample, so anyone can check the result; "
                     "then, when the data has them, segment (number, -1 outside segments), "
                     "segment_name (the procedure's segment name, empty outside segments), valid "
-                    "(False on holds and table moves) and, with several inputs, run.")
+                    "(False on holds and table moves) and, with several inputs, run. A CSV is read "
+                    "block by block (memory does not grow with its length; its checks run before a row "
+                    "is written); a recording is loaded, then applied block by block.")
     parser.add_argument("calibration", type=Path, help="calibration.json written by bench fit")
     parser.add_argument("inputs", nargs="+", type=Path, metavar="FILE_OR_RUN")
     parser.add_argument("--out", type=Path, default=Path("compensated.csv"),
@@ -24,26 +26,69 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-WRITE_ROWS = 1 << 16   # rows formatted per block of the output CSV
+WRITE_ROWS = 1 << 16       # rows formatted per block of the output CSV
+CSV_BLOCK_ROWS = 1 << 18   # rows per block read from an input CSV (bounds the memory of a long one)
 
 
-def write_tables(path: Path, tables: list) -> None:
-    """The runs' tables one after the other into one CSV, in blocks of rows: the text of a long run is
-    never held whole (nor the runs concatenated). Columns differing between runs (segment in some
-    only) are aligned to the union, as a concatenation would."""
-    columns = list(dict.fromkeys(c for t in tables for c in t.columns))
-    with open(path, "w", newline="") as out:
-        for i, table in enumerate(tables):
-            table = table.reindex(columns=columns)
-            for start in range(0, max(len(table), 1), WRITE_ROWS):
-                table.iloc[start:start + WRITE_ROWS].to_csv(out, index=False, float_format="%.6f",
-                                                            header=i == 0 and start == 0)
+class CompensatedCsv:
+    """The output CSV, written block by block as the runs stream (a long run's text is never held):
+    columns are the union of the runs' (segment in some only), as a concatenation would align them.
+    Written beside the target and renamed over it when complete, so a refused input leaves no half file."""
+
+    def __init__(self, path: Path, columns: list[str]):
+        self.path = path
+        self.partial = path.with_name(path.name + ".partial")
+        self._columns = columns
+        self._out = open(self.partial, "w", newline="")
+        self._header = True
+        self.rows = 0
+
+    def writer(self, run: str | None):
+        """A `write(block)` for one run's blocks (`run`: its name in the run column, with several runs)."""
+        def write(block) -> None:
+            if run is not None:
+                block = block.assign(run=run)
+            block = block.reindex(columns=self._columns)
+            for start in range(0, max(len(block), 1 if self._header else 0), WRITE_ROWS):
+                block.iloc[start:start + WRITE_ROWS].to_csv(self._out, index=False, float_format="%.6f",
+                                                            header=self._header)
+                self._header = False
+            self.rows += len(block)
+        return write
+
+    def commit(self) -> None:
+        self._out.close()
+        self.partial.replace(self.path)
+
+    def discard(self) -> None:
+        self._out.close()
+        self.partial.unlink(missing_ok=True)
+
+
+def output_columns(sources: list, several: bool) -> list[str]:
+    """The CSV's columns: apply's, then segment/segment_name/valid when any run has them, then run."""
+    from compensation.apply import OUTPUT_COLUMNS
+    present = {c for source in sources for c in source.columns}
+    extra = [c for c, needs in (("segment", "segment"), ("segment_name", "segment"), ("valid", "valid"))
+             if needs in present]
+    return [*OUTPUT_COLUMNS, *extra, *(["run"] if several else [])]
+
+
+def open_source(path: Path, args: argparse.Namespace, mapping: dict):
+    """A CSV streams from disk; a recording is loaded (its frame), then streamed from memory."""
+    from compensation import load
+    from compensation.csv_blocks import CsvBlocks
+    from compensation.streamed_apply import FrameBlocks
+    if path.suffix.lower() == ".csv" and path.is_file():
+        return CsvBlocks(path, column_map=mapping, rows=CSV_BLOCK_ROWS)
+    return FrameBlocks(load(path, rate_hz=args.rate_hz, column_map=mapping))
 
 
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
     import compensation as comp
+    from compensation.streamed_apply import apply_streamed
 
     try:
         fitted = comp.read_calibration(args.calibration)
@@ -54,21 +99,33 @@ def run(args: argparse.Namespace) -> int:
             processing = dataclasses.replace(processing, omega0=args.omega0)
         fitted = dataclasses.replace(fitted, processing=processing)
         with reported_warnings():
-            frames = load_inputs(args.inputs, args)
-            tables = [comp.apply(fitted, f) for f in frames]
-            evaluation = comp.evaluate(fitted, frames)
+            mapping = comp.parse_column_map(args.map)
+            sources = [open_source(p, args, mapping) for p in args.inputs]
     except (comp.LoadError, ValueError, KeyError) as failure:
         print(f"error: {failure}", file=sys.stderr)
         return ExitCode.BAD_INPUT
-    if len(tables) > 1:
-        tables = [t.assign(run=f.attrs.get("name", str(i)))
-                  for i, (t, f) in enumerate(zip(tables, frames, strict=True))]
+    several = len(sources) > 1
     try:
-        write_tables(args.out, tables)
+        out = CompensatedCsv(args.out, output_columns(sources, several))
     except OSError as failure:
         print(f"error: cannot write {args.out}: {failure}", file=sys.stderr)
         return ExitCode.ERROR
+    try:
+        with reported_warnings():
+            runs = []
+            for i, source in enumerate(sources):
+                name = source.name or str(i)
+                runs.append(apply_streamed(fitted, source, out.writer(name if several else None), name))
+        out.commit()
+    except (comp.LoadError, ValueError, KeyError) as failure:
+        out.discard()
+        print(f"error: {failure}", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    except OSError as failure:
+        out.discard()
+        print(f"error: cannot write {args.out}: {failure}", file=sys.stderr)
+        return ExitCode.ERROR
     print(processing.lowpass.describe())
-    print_segments(f"model ({fitted.model.name}) applied", evaluation)
-    print(f"wrote {args.out} ({sum(len(t) for t in tables)} rows)")
+    print_segments(f"model ({fitted.model.name}) applied", comp.Evaluation(tuple(runs)))
+    print(f"wrote {args.out} ({out.rows} rows)")
     return ExitCode.OK
