@@ -169,3 +169,22 @@ def test_apply_of_several_runs_names_each_rows_run(calibration, csvs, tmp_path) 
     table = pd.read_csv(out)
     assert table.groupby("run", sort=False).size().to_dict() == {"fit": 20000, "check": 20000}
     assert list(table.columns) == ["time_s", "rate_dph", "omega0_dph", "bias_tc_dph", "rate_comp_dph", "run"]
+
+
+def test_the_output_csv_is_the_text_pandas_writes(tmp_path) -> None:
+    rng = np.random.default_rng(7)
+    n = 500
+    block = pd.DataFrame({c: rng.normal(0.0, 1e3, n) for c in ("time_s", "rate_dph", "omega0_dph", "bias_tc_dph")})
+    block.loc[3, "rate_dph"], block.loc[4, "omega0_dph"], block.loc[5, "bias_tc_dph"] = np.nan, -0.0, 1e20
+    block["segment"] = rng.integers(-1, 3, n)
+    block["segment_name"] = block.segment.map({-1: "", 0: "cold, soak", 1: 'the "hot" one', 2: "back"}).astype("category")
+    block["valid"] = rng.random(n) > 0.2
+    columns = ["time_s", "rate_dph", "omega0_dph", "bias_tc_dph", "rate_comp_dph", "segment", "segment_name",
+               "valid", "run"]      # rate_comp_dph missing from this run: empty cells
+    out = apply_command.CompensatedCsv(tmp_path / "out.csv", columns)
+    out.writer("run 1")(block)
+    out.writer("run 2")(block.iloc[:0])
+    out.commit()
+    expected = block.assign(run="run 1").reindex(columns=columns).to_csv(index=False, float_format="%.6f")
+    assert (tmp_path / "out.csv").read_text() == expected
+    assert out.rows == n and not out.partial.exists()

@@ -1,6 +1,7 @@
 """`bench apply calibration.json FILE_OR_RUN... --out compensated.csv`: the compensated rate per sample."""
 
 import argparse
+import csv
 import sys
 from pathlib import Path
 
@@ -26,21 +27,24 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-WRITE_ROWS = 1 << 16       # rows formatted per block of the output CSV
+WRITE_ROWS = 1 << 15       # rows formatted at a time into the output CSV
 CSV_BLOCK_ROWS = 1 << 18   # rows per block read from an input CSV (bounds the memory of a long one)
 
 
 class CompensatedCsv:
     """The output CSV, written block by block as the runs stream (a long run's text is never held):
     columns are the union of the runs' (segment in some only), as a concatenation would align them.
-    Written beside the target and renamed over it when complete, so a refused input leaves no half file."""
+    Written beside the target and renamed over it when complete, so a refused input leaves no half file.
+    The text is what pandas' to_csv(index=False, float_format="%.6f") writes, formatted here column by
+    column (pandas formats each value through several Python calls: most of a long apply's time)."""
 
     def __init__(self, path: Path, columns: list[str]):
         self.path = path
         self.partial = path.with_name(path.name + ".partial")
         self._columns = columns
         self._out = open(self.partial, "w", newline="")
-        self._header = True
+        self._csv = csv.writer(self._out, lineterminator="\n")
+        self._csv.writerow(columns)
         self.rows = 0
 
     def writer(self, run: str | None):
@@ -49,10 +53,9 @@ class CompensatedCsv:
             if run is not None:
                 block = block.assign(run=run)
             block = block.reindex(columns=self._columns)
-            for start in range(0, max(len(block), 1 if self._header else 0), WRITE_ROWS):
-                block.iloc[start:start + WRITE_ROWS].to_csv(self._out, index=False, float_format="%.6f",
-                                                            header=self._header)
-                self._header = False
+            for start in range(0, len(block), WRITE_ROWS):   # the rows' text: ~0.5 kB a row while held
+                rows = block.iloc[start:start + WRITE_ROWS]
+                self._csv.writerows(zip(*(_cells(rows[c]) for c in self._columns)))
             self.rows += len(block)
         return write
 
@@ -63,6 +66,22 @@ class CompensatedCsv:
     def discard(self) -> None:
         self._out.close()
         self.partial.unlink(missing_ok=True)
+
+
+def _cells(column) -> list[str]:
+    """A column's CSV text: floats to 6 decimals, missing values empty."""
+    import numpy as np
+    import pandas as pd
+    if isinstance(column.dtype, pd.CategoricalDtype):
+        names = [str(c) for c in column.cat.categories]
+        return [names[code] if code >= 0 else "" for code in column.cat.codes.tolist()]
+    values = column.to_numpy()
+    if values.dtype.kind == "f":
+        text = ["%.6f" % v for v in values.tolist()]
+        for row in np.flatnonzero(np.isnan(values)).tolist():
+            text[row] = ""
+        return text
+    return ["" if v is None else str(v) for v in values.tolist()]
 
 
 def output_columns(sources: list, several: bool) -> list[str]:
