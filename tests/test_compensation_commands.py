@@ -177,7 +177,8 @@ def test_the_output_csv_is_the_text_pandas_writes(tmp_path) -> None:
     block = pd.DataFrame({c: rng.normal(0.0, 1e3, n) for c in ("time_s", "rate_dph", "omega0_dph", "bias_tc_dph")})
     block.loc[3, "rate_dph"], block.loc[4, "omega0_dph"], block.loc[5, "bias_tc_dph"] = np.nan, -0.0, 1e20
     block["segment"] = rng.integers(-1, 3, n)
-    block["segment_name"] = block.segment.map({-1: "", 0: "cold, soak", 1: 'the "hot" one', 2: "back"}).astype("category")
+    names = {-1: "", 0: "cold, soak", 1: 'the "hot" one', 2: "back"}   # quoted where CSV needs it
+    block["segment_name"] = block.segment.map(names).astype("category")
     block["valid"] = rng.random(n) > 0.2
     columns = ["time_s", "rate_dph", "omega0_dph", "bias_tc_dph", "rate_comp_dph", "segment", "segment_name",
                "valid", "run"]      # rate_comp_dph missing from this run: empty cells

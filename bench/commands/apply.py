@@ -55,7 +55,7 @@ class CompensatedCsv:
             block = block.reindex(columns=self._columns)
             for start in range(0, len(block), WRITE_ROWS):   # the rows' text: ~0.5 kB a row while held
                 rows = block.iloc[start:start + WRITE_ROWS]
-                self._csv.writerows(zip(*(_cells(rows[c]) for c in self._columns)))
+                self._csv.writerows(zip(*(_cells(rows[c]) for c in self._columns), strict=True))
             self.rows += len(block)
         return write
 
@@ -77,7 +77,7 @@ def _cells(column) -> list[str]:
         return [names[code] if code >= 0 else "" for code in column.cat.codes.tolist()]
     values = column.to_numpy()
     if values.dtype.kind == "f":
-        text = ["%.6f" % v for v in values.tolist()]
+        text = ["%.6f" % v for v in values.tolist()]   # noqa: UP031 (pandas float_format's own %-format)
         for row in np.flatnonzero(np.isnan(values)).tolist():
             text[row] = ""
         return text
