@@ -59,9 +59,18 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sweep-hours", type=float, default=684.0, help="fitted sweep's operating time, h")
     parser.add_argument("--unit", type=Path, default=None, help="folder to write the unit to, or reuse")
+    parser.add_argument("--write-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.write_only:
+        write_unit(args.unit, args.sweep_hours)
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
-        runs, calibration = write_unit(args.unit or Path(tmp) / "unit", args.sweep_hours)
+        unit = args.unit or Path(tmp) / "unit"
+        # written by a child: Linux keeps a process's peak RSS across fork and exec, so a parent that
+        # held the unit's frames would floor every later child's ru_maxrss at that peak
+        subprocess.run([sys.executable, __file__, "--unit", str(unit), "--sweep-hours", str(args.sweep_hours),
+                        "--write-only"], check=True)
+        runs, calibration = write_unit(unit, args.sweep_hours)
         _, _, _, imports_mb = measured([sys.executable, "-c", "import bench.cli, reports.acceptance, "
                                         "reports.sections, compensation"])
         out = Path(tmp) / "report.pdf"
