@@ -348,12 +348,13 @@ def _coarse(stack: _Stack) -> _Stack | None:
     would alias it onto the slow regressors); None for shorter data."""
     if len(stack.target) < COARSE_STEP * COARSE_MIN_ROWS:
         return None
-    starts = np.concatenate([np.arange(r.start, r.stop, COARSE_STEP) for r in stack.run_rows])
+    per_run = [np.arange(r.start, r.stop, COARSE_STEP) for r in stack.run_rows]   # each run's block starts
+    starts = np.concatenate(per_run)
     counts = np.diff(np.append(starts, len(stack.target)))
 
     def means(a: np.ndarray) -> np.ndarray:
         return np.add.reduceat(a, starts, axis=0) / (counts if a.ndim == 1 else counts[:, None])
-    ends = np.cumsum([0] + [len(range(r.start, r.stop, COARSE_STEP)) for r in stack.run_rows])
+    ends = np.cumsum([0] + [len(b) for b in per_run])
     return _Stack(np.asfortranarray(means(stack.fixed)), stack.warm_col, means(np.maximum(stack.uptime_s, 0.0)),
                   means(stack.target), means(stack.dummies), stack.block_rows,
                   tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True)))
