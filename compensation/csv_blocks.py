@@ -110,19 +110,20 @@ class CsvBlocks:
         names = list(dict.fromkeys(used.values()))
         row = 0
         try:
-            for chunk in pd.read_csv(self.path, usecols=names, dtype=str, keep_default_na=False,
-                                     skipinitialspace=True, chunksize=self.rows):
-                skip = max(start - row, 0)   # rows pyarrow gave (whole chunks: its blocks are `rows` long)
-                first, row = row + skip, row + len(chunk)
-                if row <= start:
-                    continue
-                columns = {}
-                for name in names:
-                    values, not_a_number = text_numbers(chunk[name].iloc[skip:].str.strip())
-                    if not_a_number.any() or np.isinf(values).any():
-                        text_columns(self.path, list(used.values()))   # raises, naming the first bad cell
-                    columns[name] = values
-                yield _frame(columns, used, first)
+            with pd.read_csv(self.path, usecols=names, dtype=str, keep_default_na=False,
+                             skipinitialspace=True, chunksize=self.rows) as chunks:   # closed on a refusal too
+                for chunk in chunks:
+                    skip = max(start - row, 0)   # rows pyarrow gave (whole chunks: its blocks are `rows` long)
+                    first, row = row + skip, row + len(chunk)
+                    if row <= start:
+                        continue
+                    columns = {}
+                    for name in names:
+                        values, not_a_number = text_numbers(chunk[name].iloc[skip:].str.strip())
+                        if not_a_number.any() or np.isinf(values).any():
+                            text_columns(self.path, list(used.values()))   # raises, naming the first bad cell
+                        columns[name] = values
+                    yield _frame(columns, used, first)
         except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as e:
             text_columns(self.path, list(used.values()))   # raises load_csv's message for the whole file
             raise LoadError(f"{self.path}: not readable as CSV: {e}") from e

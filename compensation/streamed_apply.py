@@ -6,7 +6,10 @@ A run too long to hold (weeks at 1 Hz, days at 10 Hz) is read in row blocks, fou
 2. the temperatures, into zero-phase low-passes kept on disk (compensation.streamed_lowpass);
 3. B_TC per row onto disk, and the per-segment sums an Omega_0 estimated per segment needs;
 4. the output rows, written as they are made, and the residuals into the metric windows.
-The results equal the in-memory `apply` and `evaluate_run` (tests/test_streamed_apply.py).
+The results equal the in-memory `apply` and `evaluate_run` (tests/test_streamed_apply.py): B_TC bit
+for bit unless a block leaves a one-row remainder of models.EVAL_ROWS (a one-row product rounds
+apart, ~4e-16 deg/h; the default blocks are multiples), a per-segment Omega_0 to rounding, metrics
+to 1e-9 (the phase's mean is summed blockwise).
 """
 
 import tempfile

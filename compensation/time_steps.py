@@ -3,7 +3,9 @@
 Streamed data cannot keep every step to take a median, but regularly sampled data has few distinct
 steps (a 1 Hz CSV written to the microsecond has a handful), so each distinct step is kept once with
 its count and first row: the median and the gap count are then exactly those of the whole column.
-Time stamps with free jitter keep 16 bytes per distinct step, still far below the data's own size.
+Time stamps with free jitter keep 32 bytes per distinct step (step, count, first row, the time
+before it): memory then grows with the file, if below the data's own size (a reviewer: 36 MB held
+for 4 M full-precision jittered stamps); stamps rounded to the microsecond stay at about 0.1 MB.
 """
 
 import numpy as np

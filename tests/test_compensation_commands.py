@@ -189,3 +189,15 @@ def test_the_output_csv_is_the_text_pandas_writes(tmp_path) -> None:
     expected = block.assign(run="run 1").reindex(columns=columns).to_csv(index=False, float_format="%.6f")
     assert (tmp_path / "out.csv").read_text() == expected
     assert out.rows == n and not out.partial.exists()
+
+
+def test_an_interrupted_apply_leaves_no_half_file(calibration, csvs, tmp_path, monkeypatch) -> None:
+    from compensation import streamed_apply
+
+    def interrupted(fit, blocks, write, name):   # Ctrl-C once the output's header is written
+        raise KeyboardInterrupt
+    monkeypatch.setattr(streamed_apply, "apply_streamed", interrupted)
+    args = parse("apply", calibration, csvs[1], "--out", tmp_path / "compensated.csv")
+    with pytest.raises(KeyboardInterrupt):
+        args.func(args)
+    assert list(tmp_path.iterdir()) == []

@@ -219,3 +219,19 @@ def test_a_short_row_after_good_blocks_continues_as_text(tmp_path, run) -> None:
     blocks = blocks_of(source)
     pd.testing.assert_frame_equal(pd.concat(blocks), loaded(path), check_exact=True)
     assert source.sources == [{"path": str(path), "sha256": sha256(path)}]
+
+
+def test_a_bad_cell_read_as_text_leaves_no_file_open(tmp_path, run) -> None:
+    import gc
+    text = run.to_csv(index=False).splitlines()
+    cells = text[1001].split(",")
+    cells[1] = "12..5"
+    text[1001] = ",".join(cells)
+    path = tmp_path / "bad_cell.csv"
+    path.write_text("\n".join(text) + "\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(LoadError, match=r"row 1002, column 'rate_dph': '12..5' is not a number"):
+            list(CsvBlocks(path, rows=256))
+        gc.collect()
+    assert not [w for w in caught if issubclass(w.category, ResourceWarning)]   # bench apply printed it

@@ -144,6 +144,9 @@ def run(args: argparse.Namespace) -> int:
         out.discard()
         print(f"error: cannot write {args.out}: {failure}", file=sys.stderr)
         return ExitCode.ERROR
+    except BaseException:   # Ctrl-C in a long apply, or a bug: no half file left beside the target
+        out.discard()
+        raise
     print(processing.lowpass.describe())
     print_segments(f"model ({fitted.model.name}) applied", comp.Evaluation(tuple(runs)))
     print(f"wrote {args.out} ({out.rows} rows)")
