@@ -110,7 +110,7 @@ class CsvBlocks:
         names = list(dict.fromkeys(used.values()))
         row = 0
         try:
-            with pd.read_csv(self.path, usecols=names, dtype=str, keep_default_na=False,
+            with pd.read_csv(self.path, dtype=str, keep_default_na=False,   # all columns: as text_columns
                              skipinitialspace=True, chunksize=self.rows) as chunks:   # closed on a refusal too
                 for chunk in chunks:
                     skip = max(start - row, 0)   # rows pyarrow gave (whole chunks: its blocks are `rows` long)
@@ -126,7 +126,7 @@ class CsvBlocks:
                     yield _frame(columns, used, first)
         except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as e:
             text_columns(self.path, list(used.values()))   # raises load_csv's message for the whole file
-            raise LoadError(f"{self.path}: not readable as CSV: {e}") from e
+            raise LoadError(f"{self.path}: not readable as CSV: {str(e).strip()}") from e
 
 
 def _row_tables(batches: pa_csv.CSVStreamingReader, rows: int) -> Iterator[pa.Table]:

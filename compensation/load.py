@@ -250,7 +250,7 @@ def _header(path: Path) -> list[str]:
     try:
         return list(pd.read_csv(path, nrows=0, skipinitialspace=True).columns)
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as e:
-        raise LoadError(f"{path}: not readable as CSV: {e}") from e
+        raise LoadError(f"{path}: not readable as CSV: {str(e).strip()}") from e
 
 
 def _read_frame(path: Path, used: dict[str, str]) -> pd.DataFrame:
@@ -283,9 +283,11 @@ def csv_convert_options(names: list[str]) -> pa_csv.ConvertOptions:
 def text_columns(path: Path, names: list[str]) -> list[np.ndarray]:
     """Columns read as text and converted cell by cell (slow): refuses the first bad cell by its place."""
     try:
-        raw = pd.read_csv(path, usecols=names, dtype=str, keep_default_na=False, skipinitialspace=True)
+        # every column, not usecols=names: pandas then refuses a row with more cells than the header
+        # (a stray separator shifts its cells) instead of reading the row's first cells silently
+        raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as e:
-        raise LoadError(f"{path}: not readable as CSV: {e}") from e
+        raise LoadError(f"{path}: not readable as CSV: {str(e).strip()}") from e
     columns = []
     for name in names:
         text = raw[name].str.strip()

@@ -200,10 +200,9 @@ def test_a_bad_row_is_refused_at_its_block_after_the_good_ones(tmp_path, run) ->
 
 
 def test_a_file_pyarrow_refuses_but_pandas_reads_is_read_as_text(tmp_path, run) -> None:
-    # blanks after the commas (the header's too), a short row and a long one late in the file
+    # blanks after the commas (the header's too) and a short row late in the file
     text = run.to_csv(index=False).replace(",", ", ").splitlines()
     text[1300] = text[1300].rsplit(",", 1)[0]   # its segment cell left out: empty
-    text[1400] += ", 1.0"                        # a cell beyond the header's columns: not read
     path = tmp_path / "spaced.csv"
     path.write_text("\n".join(text) + "\n")
     blocks = blocks_of(CsvBlocks(path, rows=256))
@@ -235,3 +234,16 @@ def test_a_bad_cell_read_as_text_leaves_no_file_open(tmp_path, run) -> None:
             list(CsvBlocks(path, rows=256))
         gc.collect()
     assert not [w for w in caught if issubclass(w.category, ResourceWarning)]   # bench apply printed it
+
+
+@pytest.mark.parametrize("spaced", [False, True])
+def test_a_row_with_more_cells_than_the_header_is_refused_naming_its_line(tmp_path, run, spaced) -> None:
+    text = run.to_csv(index=False).splitlines()
+    text[1400] = text[1400].replace(",", ",,", 1)   # a stray separator: every later cell one column over
+    path = tmp_path / "shifted.csv"
+    path.write_text("\n".join(t.replace(",", ", ") if spaced else t for t in text) + "\n")
+    message = f"{path}: not readable as CSV: Error tokenizing data. C error: Expected 7 fields in line 1401, saw 8"
+    for read in (lambda: load_csv(path), lambda: blocks_of(CsvBlocks(path, rows=256))):
+        with pytest.raises(LoadError) as refused:
+            read()
+        assert str(refused.value) == message
