@@ -120,9 +120,10 @@ def _filtered_inputs(blocks: Iterable[pd.DataFrame], processing: Processing, dt_
 
 def _bias_tc(blocks: Iterable[pd.DataFrame], fit: Fit, inputs: dict[str, FilteredSignal],
              bias_tc: RowFile) -> dict[str, dict[int, list[float]]]:
-    """B_TC of every row into `bias_tc`; per segment label, the [sum, count] of the valid rows' rate
-    and rate - B_TC (for Omega_0 estimated per segment)."""
+    """B_TC of every row into `bias_tc`; with Omega_0 estimated per segment, per segment label the
+    [sum, count] of the valid rows' rate and rate - B_TC (empty when Omega_0 is given)."""
     sums: dict[str, dict[int, list[float]]] = {"raw": {}, "compensated": {}}
+    per_segment = fit.processing.omega0 == "segment"
     start = 0
     for block in blocks:
         stop = start + len(block)
@@ -131,6 +132,9 @@ def _bias_tc(blocks: Iterable[pd.DataFrame], fit: Fit, inputs: dict[str, Filtere
             grad_c_per_s=inputs["dt"].derivative(start, stop), housing_c=inputs["housing"].read(start, stop),
             uptime_s=_column(block, "time_s")))
         bias_tc.append(bias)
+        start = stop
+        if not per_segment:
+            continue
         rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
         for side, values in (("raw", rate), ("compensated", rate - bias)):
             for label in np.unique(seg[mask]):
@@ -138,7 +142,6 @@ def _bias_tc(blocks: Iterable[pd.DataFrame], fit: Fit, inputs: dict[str, Filtere
                 total = sums[side].setdefault(int(label), [0.0, 0])
                 total[0] += float(values[use].sum())
                 total[1] += int(use.sum())
-        start = stop
     return sums
 
 
