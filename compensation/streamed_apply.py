@@ -15,7 +15,6 @@ to 1e-9 (the phase's mean is summed blockwise).
 import tempfile
 import warnings
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,11 +25,10 @@ from compensation.evaluate import Comparison, RunEvaluation
 from compensation.fit import Fit
 from compensation.inputs import Processing, segments, valid_rows
 from compensation.load import LoadWarning
-from compensation.models import ModelInputs
 from compensation.row_file import RowFile
-from compensation.streamed_lowpass import FilteredSignal, StreamedLowPass
+from compensation.streamed_inputs import FilteredInputs, RunShape, column, survey
+from compensation.streamed_lowpass import StreamedLowPass
 from compensation.streamed_window import StreamedWindow
-from compensation.time_steps import TimeSteps
 
 BLOCK_ROWS = 1 << 18   # rows per block of a run held in memory
 
@@ -49,14 +47,6 @@ class FrameBlocks:
             yield self._frame.iloc[start:start + self._rows]
 
 
-@dataclass(frozen=True)
-class _Shape:
-    rows: int
-    dt_s: float          # nominal step of all rows (the temperatures' filters)
-    valid_dt_s: float    # nominal step of the valid rows (the residuals' filters)
-    labels: dict         # segment number -> name
-
-
 def apply_streamed(fit: Fit, blocks: Iterable[pd.DataFrame], write: Callable[[pd.DataFrame], None],
                    name: str) -> RunEvaluation:
     """Write the compensated rows of the run `blocks` yields (re-iterable) through `write`, block by
@@ -64,61 +54,19 @@ def apply_streamed(fit: Fit, blocks: Iterable[pd.DataFrame], write: Callable[[pd
     processing = fit.processing
     with tempfile.TemporaryDirectory(prefix="gyrobench-apply-") as tmp:
         workdir = Path(tmp)
-        shape = _survey(blocks, processing)
+        shape = survey(blocks, processing)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", LoadWarning)   # the survey said them once
-            inputs = _filtered_inputs(blocks, processing, shape.dt_s, workdir)
             bias_tc = RowFile(workdir, "bias_tc-")
-            try:
+            with FilteredInputs(blocks, processing, shape.dt_s, workdir) as inputs:
                 sums = _bias_tc(blocks, fit, inputs, bias_tc)
-            finally:
-                for signal in inputs.values():
-                    signal.close()
             try:
                 return _write_and_measure(blocks, processing, shape, bias_tc, sums, write, workdir, name)
             finally:
                 bias_tc.close()
 
 
-def _survey(blocks: Iterable[pd.DataFrame], processing: Processing) -> _Shape:
-    used = (processing.model1_sensor, *processing.dt_pair, processing.housing_sensor)
-    every, valid = TimeSteps(), TimeSteps()
-    labels: dict = {}
-    for block in blocks:
-        if missing := [c for c in dict.fromkeys(used) if c not in block]:
-            raise ValueError(f"{block.attrs.get('name', 'the data')}: no temperature column "
-                             f"{', '.join(missing)} (a logger channel the run did not record?)")
-        time_s = block["time_s"].to_numpy(dtype=np.float64)
-        every.add(time_s)
-        valid.add(time_s[valid_rows(block)])
-        labels = block.attrs.get("segment_labels", labels)
-    return _Shape(every.rows, _nominal(every), _nominal(valid), labels)
-
-
-def _nominal(steps: TimeSteps) -> float:
-    """The nominal sample interval, s (compensation.filters.sample_interval over the whole column)."""
-    dt_s = steps.median(positive_only=True)
-    if not np.isfinite(dt_s):
-        raise ValueError("need at least two increasing time stamps to know the sample interval")
-    return dt_s
-
-
-def _filtered_inputs(blocks: Iterable[pd.DataFrame], processing: Processing, dt_s: float,
-                     workdir: Path) -> dict[str, FilteredSignal]:
-    """The low-passed dT, model (1) temperature and T_K of every row, on disk."""
-    first, second = processing.dt_pair
-    signals = {"dt": lambda b: _column(b, first) - _column(b, second),
-               "temperature": lambda b: _column(b, processing.model1_sensor),
-               "housing": lambda b: _column(b, processing.housing_sensor)}
-    filters = {key: StreamedLowPass(processing.lowpass, dt_s, workdir) for key in signals}
-    for block in blocks:
-        time_s = _column(block, "time_s")
-        for key, values in signals.items():
-            filters[key].feed(time_s, values(block))
-    return {key: f.finish() for key, f in filters.items()}
-
-
-def _bias_tc(blocks: Iterable[pd.DataFrame], fit: Fit, inputs: dict[str, FilteredSignal],
+def _bias_tc(blocks: Iterable[pd.DataFrame], fit: Fit, inputs: FilteredInputs,
              bias_tc: RowFile) -> dict[str, dict[int, list[float]]]:
     """B_TC of every row into `bias_tc`; with Omega_0 estimated per segment, per segment label the
     [sum, count] of the valid rows' rate and rate - B_TC (empty when Omega_0 is given)."""
@@ -126,16 +74,12 @@ def _bias_tc(blocks: Iterable[pd.DataFrame], fit: Fit, inputs: dict[str, Filtere
     per_segment = fit.processing.omega0 == "segment"
     start = 0
     for block in blocks:
-        stop = start + len(block)
-        bias = fit.bias_tc_of(ModelInputs(
-            temperature_c=inputs["temperature"].read(start, stop), dt_c=inputs["dt"].read(start, stop),
-            grad_c_per_s=inputs["dt"].derivative(start, stop), housing_c=inputs["housing"].read(start, stop),
-            uptime_s=_column(block, "time_s")))
+        bias = fit.bias_tc_of(inputs.of(block, start))
         bias_tc.append(bias)
-        start = stop
+        start += len(block)
         if not per_segment:
             continue
-        rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
+        rate, mask, seg = column(block, "rate_dph"), valid_rows(block), segments(block)
         for side, values in (("raw", rate), ("compensated", rate - bias)):
             for label in np.unique(seg[mask]):
                 use = mask & (seg == label)
@@ -151,7 +95,7 @@ def _reference(block: pd.DataFrame, processing: Processing, side_sums: dict[int,
         if "omega0_dph" not in block:
             raise ValueError("the data has no omega0_dph column (no table angles or reference rate); "
                              "use omega0 estimated per segment (--omega0 segment)")
-        return _column(block, "omega0_dph")
+        return column(block, "omega0_dph")
     means = {label: total / count for label, (total, count) in side_sums.items() if count}
     labels, row_label = np.unique(segments(block), return_inverse=True)
     return np.array([means.get(int(s), np.nan) for s in labels], dtype=np.float64)[row_label]
@@ -160,7 +104,7 @@ def _reference(block: pd.DataFrame, processing: Processing, side_sums: dict[int,
 class _Side:
     """One residual (raw or compensated) of a run: its low-pass over the valid rows and its windows."""
 
-    def __init__(self, key: str, shape: _Shape, processing: Processing, workdir: Path):
+    def __init__(self, key: str, shape: RunShape, processing: Processing, workdir: Path):
         self._key, self._workdir, self._dt_s = key, workdir, shape.valid_dt_s
         self.lowpass = StreamedLowPass(processing.lowpass, shape.valid_dt_s, workdir)
         self.windows: dict[int | None, StreamedWindow] = {None: self._window()}
@@ -191,7 +135,7 @@ class _Side:
             filtered.close()
 
 
-def _write_and_measure(blocks: Iterable[pd.DataFrame], processing: Processing, shape: _Shape, bias_tc: RowFile,
+def _write_and_measure(blocks: Iterable[pd.DataFrame], processing: Processing, shape: RunShape, bias_tc: RowFile,
                        sums: dict, write: Callable[[pd.DataFrame], None], workdir: Path, name: str) -> RunEvaluation:
     sides = {key: _Side(key, shape, processing, workdir) for key in ("raw", "compensated")}
     runs: list[tuple[int, int, int]] = []   # valid rows by segment, run-length coded
@@ -201,10 +145,10 @@ def _write_and_measure(blocks: Iterable[pd.DataFrame], processing: Processing, s
         bias = bias_tc[start:stop]
         reference = _reference(block, processing, sums["compensated"])
         write(compensated_table(block, reference, bias))
-        rate, mask, seg = _column(block, "rate_dph"), valid_rows(block), segments(block)
+        rate, mask, seg = column(block, "rate_dph"), valid_rows(block), segments(block)
         raw = rate - _reference(block, processing, sums["raw"])
         residuals = {"raw": raw[mask], "compensated": (rate - reference - bias)[mask]}
-        time_s, seg = _column(block, "time_s")[mask], seg[mask]
+        time_s, seg = column(block, "time_s")[mask], seg[mask]
         for key, side in sides.items():
             side.add(time_s, residuals[key], seg)
         _extend_runs(runs, valid_start, seg)
@@ -231,8 +175,3 @@ def _extend_runs(runs: list[tuple[int, int, int]], offset: int, seg: np.ndarray)
             runs[-1] = (runs[-1][0], offset + int(b), label)
         else:
             runs.append((offset + int(a), offset + int(b), label))
-
-
-def _column(block: pd.DataFrame, name: str) -> np.ndarray:
-    return block[name].to_numpy(dtype=np.float64)
-

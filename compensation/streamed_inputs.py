@@ -1,0 +1,93 @@
+"""What every streamed pass over a run needs first, read block by block: its shape (rows, nominal
+time steps, time span, segment names) and its model inputs' low-passes, kept on disk.
+
+Shared by `bench apply` (compensation.streamed_apply) and the fit of runs too long to hold
+(compensation.streamed_fit): both must see the same inputs as the in-memory `model_inputs`.
+"""
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from compensation.inputs import Processing, valid_rows
+from compensation.models import ModelInputs
+from compensation.streamed_lowpass import FilteredSignal, StreamedLowPass
+from compensation.time_steps import TimeSteps
+
+
+@dataclass(frozen=True)
+class RunShape:
+    rows: int
+    dt_s: float          # nominal step of all rows (the temperatures' filters)
+    valid_dt_s: float    # nominal step of the valid rows (the residuals' filters)
+    span_s: float        # time span of all rows (ptp of time_s)
+    labels: dict         # segment number -> name
+
+
+def survey(blocks: Iterable[pd.DataFrame], processing: Processing) -> RunShape:
+    """One pass over the run: its time steps, span and segment names; a missing temperature column
+    (or, for a CSV, a bad cell) is refused here, before anything is computed or written."""
+    used = (processing.model1_sensor, *processing.dt_pair, processing.housing_sensor)
+    every, valid = TimeSteps(), TimeSteps()
+    labels: dict = {}
+    first_s, last_s = np.inf, -np.inf
+    for block in blocks:
+        if missing := [c for c in dict.fromkeys(used) if c not in block]:
+            raise ValueError(f"{block.attrs.get('name', 'the data')}: no temperature column "
+                             f"{', '.join(missing)} (a logger channel the run did not record?)")
+        time_s = column(block, "time_s")
+        every.add(time_s)
+        valid.add(time_s[valid_rows(block)])
+        if len(time_s):
+            first_s, last_s = min(first_s, float(time_s.min())), max(last_s, float(time_s.max()))
+        labels = block.attrs.get("segment_labels", labels)
+    return RunShape(every.rows, _nominal(every), _nominal(valid), last_s - first_s, labels)
+
+
+def _nominal(steps: TimeSteps) -> float:
+    """The nominal sample interval, s (compensation.filters.sample_interval over the whole column)."""
+    dt_s = steps.median(positive_only=True)
+    if not np.isfinite(dt_s):
+        raise ValueError("need at least two increasing time stamps to know the sample interval")
+    return dt_s
+
+
+class FilteredInputs:
+    """The low-passed dT, model (1) temperature and T_K of every row of a run, on disk, and the
+    model inputs of any block of its rows from them (equal to `model_inputs` over the whole run)."""
+
+    def __init__(self, blocks: Iterable[pd.DataFrame], processing: Processing, dt_s: float, workdir: Path):
+        first, second = processing.dt_pair
+        signals = {"dt": lambda b: column(b, first) - column(b, second),
+                   "temperature": lambda b: column(b, processing.model1_sensor),
+                   "housing": lambda b: column(b, processing.housing_sensor)}
+        filters = {key: StreamedLowPass(processing.lowpass, dt_s, workdir) for key in signals}
+        for block in blocks:
+            time_s = column(block, "time_s")
+            for key, values in signals.items():
+                filters[key].feed(time_s, values(block))
+        self._signals: dict[str, FilteredSignal] = {key: f.finish() for key, f in filters.items()}
+
+    def of(self, block: pd.DataFrame, start: int) -> ModelInputs:
+        """Model inputs of `block`, the run's rows from `start`."""
+        stop, s = start + len(block), self._signals
+        return ModelInputs(temperature_c=s["temperature"].read(start, stop), dt_c=s["dt"].read(start, stop),
+                           grad_c_per_s=s["dt"].derivative(start, stop), housing_c=s["housing"].read(start, stop),
+                           uptime_s=column(block, "time_s"))
+
+    def close(self) -> None:
+        for signal in self._signals.values():
+            signal.close()
+
+    def __enter__(self) -> "FilteredInputs":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def column(block: pd.DataFrame, name: str) -> np.ndarray:
+    return block[name].to_numpy(dtype=np.float64)
