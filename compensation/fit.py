@@ -111,25 +111,41 @@ class _Stack:
     run_rows: tuple[slice, ...]   # each run's rows, in the order of the frames
 
 
+def warm_column(model: Model) -> int | None:
+    """Index of F(t)'s term in `model`, whose column the warm-up search fills; None without one."""
+    names = [t.regressor for t in model.terms]
+    return names.index("F(t)") if "F(t)" in names else None
+
+
+def stack_rows(model: Model, processing: Processing, inputs: ModelInputs, frame: pd.DataFrame, mask: np.ndarray,
+               warm_col: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stack's rows of `frame` (a run, or a block of one with its model `inputs`) on its `mask`:
+    every term's column but F(t)'s (left zero; K0's too when the offsets are per segment), the target
+    (rate - Omega_0 given, or the rate when Omega_0 is estimated per segment), the uptime."""
+    rows = np.zeros((int(mask.sum()), len(model.terms)))
+    for j, term in enumerate(model.terms):
+        if j != warm_col and not (processing.omega0 == "segment" and term.regressor == "1"):
+            rows[:, j] = term.feature(inputs, None)[mask]
+    rate = frame["rate_dph"].to_numpy(dtype=np.float64)[mask]
+    if processing.omega0 == "given":
+        rate = rate - omega0(frame, processing, np.zeros(len(frame)))[mask]
+    return rows, rate, inputs.uptime_s[mask]
+
+
 def _stack(frames: list[pd.DataFrame], model: Model, processing: Processing) -> _Stack:
     masks = [valid_rows(f) for f in frames]
     ends = np.cumsum([0] + [int(m.sum()) for m in masks])
     names = [t.regressor for t in model.terms]
-    warm_col = names.index("F(t)") if "F(t)" in names else None
-    fixed = np.zeros((int(ends[-1]), len(names)), order="F")   # filled column by column: no per-run copies
+    warm_col = warm_column(model)
+    fixed = np.zeros((int(ends[-1]), len(names)), order="F")
     uptimes, targets, dummy_keys = [], [], []
     for run, (frame, mask) in enumerate(zip(frames, masks, strict=True)):
-        inputs = model_inputs(frame, processing)
-        for j, term in enumerate(model.terms):
-            if j != warm_col:
-                fixed[ends[run]:ends[run + 1], j] = term.feature(inputs, None)[mask]
-        rate = frame["rate_dph"].to_numpy(dtype=np.float64)[mask]
-        if processing.omega0 == "given":
-            targets.append(rate - omega0(frame, processing, np.zeros(len(frame)))[mask])
-        else:
-            targets.append(rate)
+        rows, target, uptime = stack_rows(model, processing, model_inputs(frame, processing), frame, mask, warm_col)
+        fixed[ends[run]:ends[run + 1]] = rows
+        targets.append(target)
+        uptimes.append(uptime)
+        if processing.omega0 == "segment":
             dummy_keys.append([(run, s) for s in segments(frame)[mask]])
-        uptimes.append(inputs.uptime_s[mask])
     if not np.isfinite(fixed).all():   # rows counted only for the message (slow across F-ordered columns)
         raise ValueError(f"{int((~np.isfinite(fixed).all(axis=1)).sum())} valid rows have non-finite model inputs")
     if processing.omega0 == "segment":
@@ -138,7 +154,6 @@ def _stack(frames: list[pd.DataFrame], model: Model, processing: Processing) -> 
         index = np.array([labels[k] for k in keys])
         dummies = np.zeros((len(index), len(labels)))
         dummies[np.arange(len(index)), index] = 1.0
-        fixed[:, names.index("1")] = 0.0   # the per-segment offsets replace K0
     else:
         dummies = np.zeros((len(fixed), 0))
     dt_s = min(sample_interval(f["time_s"].to_numpy(dtype=np.float64)) for f in frames)

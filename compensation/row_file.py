@@ -65,3 +65,28 @@ class RowFile:
 def _remove(fd: int, path: Path) -> None:
     os.close(fd)
     path.unlink(missing_ok=True)
+
+
+class RowsFile:
+    """float64 rows of `columns` values on disk, row-major; rows [a, b) slice as a (b-a) x columns array."""
+
+    def __init__(self, workdir: Path, columns: int, prefix: str = "rows-") -> None:
+        self._flat = RowFile(workdir, prefix)
+        self.columns = columns
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self), self.columns
+
+    def append(self, rows: np.ndarray) -> None:
+        self._flat.append(np.asarray(rows, dtype=np.float64).reshape(-1, self.columns).ravel())
+
+    def __len__(self) -> int:
+        return len(self._flat) // self.columns
+
+    def __getitem__(self, rows: slice) -> np.ndarray:
+        start, stop, _ = rows.indices(len(self))
+        return self._flat.read(start * self.columns, max(start, stop) * self.columns).reshape(-1, self.columns)
+
+    def close(self) -> None:
+        self._flat.close()
