@@ -62,6 +62,39 @@ class RowFile:
         self._remove()
 
 
+class RowsFile:
+    """float64 rows of `columns` values, row-major in one RowFile: a design's columns on disk (a fit's
+    stack built from streamed input), read back by row blocks ([a:b] is a (b - a, columns) array)."""
+
+    def __init__(self, workdir: Path, columns: int, prefix: str = "rows-") -> None:
+        self.columns = columns
+        self._values = RowFile(workdir, prefix)
+
+    @property
+    def path(self) -> Path:
+        return self._values.path
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self), self.columns
+
+    def append(self, rows: np.ndarray) -> None:
+        if rows.ndim != 2 or rows.shape[1] != self.columns:
+            raise ValueError(f"{self.path}: rows of {self.columns} values expected, got shape {rows.shape}")
+        self._values.append(rows.ravel())
+
+    def __len__(self) -> int:
+        return len(self._values) // self.columns
+
+    def __getitem__(self, rows: slice) -> np.ndarray:
+        start, stop, _ = rows.indices(len(self))
+        stop = max(start, stop)
+        return self._values.read(start * self.columns, stop * self.columns).reshape(stop - start, self.columns)
+
+    def close(self) -> None:
+        self._values.close()
+
+
 def _remove(fd: int, path: Path) -> None:
     os.close(fd)
     path.unlink(missing_ok=True)
