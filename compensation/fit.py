@@ -11,7 +11,10 @@ runs or more; its time constant is bounded by the data's length (beyond it exp(-
 """
 
 import warnings
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from functools import cache, partial
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
@@ -43,6 +46,7 @@ NORMAL_CONDITION_LIMIT = 1e10
 # skips them (it used to go on to 746, where exp underflows to 0.0)
 EXP_NEGLIGIBLE = 100.0
 ROW_BLOCK = 1 << 15         # rows per block of the trial F(t) products (a block's trials stay in cache)
+SUM_BLOCK = 1 << 16         # rows per block of the passes that sum normal equations, residuals and scores
 # ln(1 + t/tau) in a row block whose least t is at least LOG_SERIES_RATIO x tau: ln t - ln tau plus
 # LOG_SERIES_TERMS terms of the series of ln(1 + x), x = tau/t <= 0.01 (left out: under 1e-18 of
 # the column), its products taken from moments of the block computed once (_LogMoments).
@@ -98,17 +102,33 @@ class Fit:
         return self.model.bias_tc(inputs, self.warmup, k)
 
 
+class Rows(Protocol):
+    """Rows that slice like an array, [a:b] giving an ndarray: a numpy array, or a column or rows on
+    disk (compensation.row_file.RowFile, RowsFile), so a stack never has to be whole in memory."""
+
+    def __len__(self) -> int: ...
+
+    def __getitem__(self, rows: slice) -> np.ndarray: ...
+
+
+Column = Rows   # one float64 value per row
+
+
 @dataclass(frozen=True)
 class _Stack:
-    """Per-run design pieces stacked once; only the F(t) column changes during the tau search."""
+    """Per-run design pieces stacked once; only the F(t) column changes during the tau search. Every
+    pass of the fit reads them by row blocks, so they may live on disk."""
 
-    fixed: np.ndarray        # columns of every term, F(t) column left zero
+    fixed: Rows              # rows x len(model.terms): every term's column, F(t)'s left zero
     warm_col: int | None
-    uptime_s: np.ndarray
-    target: np.ndarray
-    dummies: np.ndarray      # per-segment offsets (omega0 estimated per segment), or no columns
+    uptime_s: Column         # not clipped at 0 (F(t) clips it)
+    target: Column
+    offset: Column | None    # omega0 "segment": per row the index (float64) of its (run, segment) offset,
+                             # 0 .. offsets - 1 in order of first appearance; else None
+    offsets: int             # number of per-segment offset columns (0 when offset is None)
     block_rows: int          # rows per block of the robust covariance (one low-pass cutoff period)
-    run_rows: tuple[slice, ...]   # each run's rows, in the order of the frames
+    run_rows: tuple[slice, ...]      # each run's rows, in order
+    run_spans_s: tuple[float, ...]   # each run's time span (ptp of time_s over all its rows), s
 
 
 def _stack(frames: list[pd.DataFrame], model: Model, processing: Processing) -> _Stack:
@@ -117,7 +137,7 @@ def _stack(frames: list[pd.DataFrame], model: Model, processing: Processing) -> 
     names = [t.regressor for t in model.terms]
     warm_col = names.index("F(t)") if "F(t)" in names else None
     fixed = np.zeros((int(ends[-1]), len(names)), order="F")   # filled column by column: no per-run copies
-    uptimes, targets, dummy_keys = [], [], []
+    uptimes, targets, offset_keys = [], [], []
     for run, (frame, mask) in enumerate(zip(frames, masks, strict=True)):
         inputs = model_inputs(frame, processing)
         for j, term in enumerate(model.terms):
@@ -128,71 +148,127 @@ def _stack(frames: list[pd.DataFrame], model: Model, processing: Processing) -> 
             targets.append(rate - omega0(frame, processing, np.zeros(len(frame)))[mask])
         else:
             targets.append(rate)
-            dummy_keys.append([(run, s) for s in segments(frame)[mask]])
+            offset_keys.append([(run, s) for s in segments(frame)[mask]])
         uptimes.append(inputs.uptime_s[mask])
     if not np.isfinite(fixed).all():   # rows counted only for the message (slow across F-ordered columns)
         raise ValueError(f"{int((~np.isfinite(fixed).all(axis=1)).sum())} valid rows have non-finite model inputs")
+    offset, offsets = None, 0
     if processing.omega0 == "segment":
-        keys = [k for run_keys in dummy_keys for k in run_keys]
+        keys = [k for run_keys in offset_keys for k in run_keys]
         labels = {k: i for i, k in enumerate(dict.fromkeys(keys))}
-        index = np.array([labels[k] for k in keys])
-        dummies = np.zeros((len(index), len(labels)))
-        dummies[np.arange(len(index)), index] = 1.0
+        offset, offsets = np.array([labels[k] for k in keys], dtype=np.float64), len(labels)
         fixed[:, names.index("1")] = 0.0   # the per-segment offsets replace K0
-    else:
-        dummies = np.zeros((len(fixed), 0))
     dt_s = min(sample_interval(f["time_s"].to_numpy(dtype=np.float64)) for f in frames)
     block_rows = max(1, int(round(processing.lowpass.cutoff_period_s / dt_s)))
     run_rows = tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True))
-    return _Stack(fixed, warm_col, np.concatenate(uptimes), np.concatenate(targets), dummies, block_rows,
-                  run_rows)
+    spans = tuple(float(np.ptp(f["time_s"].to_numpy(dtype=np.float64))) for f in frames)
+    return _Stack(fixed, warm_col, np.concatenate(uptimes), np.concatenate(targets), offset, offsets,
+                  block_rows, run_rows, spans)
 
 
-def _design(stack: _Stack, warmup: Warmup | None, in_place: bool = False) -> np.ndarray:
-    """The design of every term (F(t) at `warmup`) and the per-segment offsets; `in_place` fills the
-    stack's own columns (its last use: a long run's design is hundreds of MB) instead of a copy."""
-    x = stack.fixed if in_place else stack.fixed.copy(order="K")
-    if stack.warm_col is not None:
-        x[:, stack.warm_col] = warmup(stack.uptime_s)
-    return np.hstack([x, stack.dummies]) if stack.dummies.shape[1] else x
+def _spans(rows: slice, size: int) -> list[slice]:
+    """`rows` cut in consecutive blocks of `size` rows (the last one shorter)."""
+    return [slice(a, min(a + size, rows.stop)) for a in range(rows.start, rows.stop, size)]
 
 
-def _solve(x: np.ndarray, y: np.ndarray,
+def _sum_blocks(stack: _Stack, runs: list[int]) -> list[slice]:
+    """The row blocks of the sum passes over `runs`' rows."""
+    return [block for r in runs for block in _spans(stack.run_rows[r], SUM_BLOCK)]
+
+
+def _block_design(stack: _Stack, block: slice, warmup: Warmup | None) -> np.ndarray:
+    """Rows `block` of the design: every term (F(t) at `warmup`; zero without one), then the
+    per-segment offsets one-hot. A fresh array: the stack's own columns are never written."""
+    fixed = stack.fixed[block]
+    x = np.zeros((len(fixed), fixed.shape[1] + stack.offsets))
+    x[:, :fixed.shape[1]] = fixed
+    if warmup is not None:
+        x[:, stack.warm_col] = warmup(stack.uptime_s[block])
+    if stack.offsets:
+        x[np.arange(len(x)), fixed.shape[1] + stack.offset[block].astype(np.intp)] = 1.0
+    return x
+
+
+def _normal_sums(stack: _Stack, warmup: Warmup | None, blocks: list[slice]) -> tuple[np.ndarray, np.ndarray]:
+    """X^T X and X^T y of the design over `blocks` (its column norms are the root of the diagonal)."""
+    gram, rhs = 0.0, 0.0
+    for block in blocks:
+        x = _block_design(stack, block, warmup)
+        gram, rhs = gram + x.T @ x, rhs + x.T @ stack.target[block]
+    return gram, rhs
+
+
+def _scaled_design(stack: _Stack, warmup: Warmup | None, columns: np.ndarray, scale: np.ndarray,
+                   block: slice) -> np.ndarray:
+    """Rows `block` of the design's `columns`, each divided by its `scale` (its norm)."""
+    return _block_design(stack, block, warmup)[:, columns] / scale
+
+
+def _residual_pass(stack: _Stack, blocks: list[slice], design: Callable[[slice], np.ndarray], coef: np.ndarray,
+                   block_rows: int | None = None) -> tuple[np.ndarray, float, np.ndarray | None]:
+    """Over `blocks`, with r = y - design @ coef: design^T r, r^T r and, given `block_rows`, each
+    covariance block's score (design^T r over its rows; the blocks run over the stacked rows from row 0
+    in steps of block_rows, across run boundaries)."""
+    total, rss = np.zeros(len(coef)), 0.0
+    scores = None if block_rows is None else np.zeros((-(-len(stack.target) // block_rows), len(coef)))
+    for block in blocks:
+        x = design(block)
+        resid = stack.target[block] - x @ coef
+        total += x.T @ resid
+        rss += float(resid @ resid)
+        if scores is not None:
+            first = block.start // block_rows
+            cuts = np.arange((first + 1) * block_rows, block.stop, block_rows) - block.start
+            parts = np.add.reduceat(x * resid[:, None], np.concatenate([[0], cuts]), axis=0)
+            scores[first:first + len(parts)] += parts
+    return total, rss, scores
+
+
+def _blockwise_lstsq(pieces: Iterable[tuple[np.ndarray, np.ndarray]], columns: int,
+                     rows: int) -> tuple[np.ndarray, float]:
+    """Minimum-norm least squares of y on x fed by row blocks, never stacking the rows: R of [x | y]
+    accumulated by QR of [R so far; next block], then lstsq of R's x part on its y column (the same
+    minimizers, singular values and residual as lstsq of x itself) with lstsq's own cut-off for
+    `rows` rows. (coefficients, condition number of x)."""
+    r = np.empty((0, columns + 1))
+    for x, y in pieces:
+        r = np.linalg.qr(np.vstack([r, np.column_stack([x, y])]), mode="r")
+    r = np.pad(r, ((0, max(0, columns + 1 - len(r))), (0, 0)))   # fewer rows than columns
+    coef, _, _, sv = np.linalg.lstsq(r[:columns, :columns], r[:columns, columns],
+                                     rcond=np.finfo(np.float64).eps * max(rows, columns))
+    return coef, float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+
+
+def _solve(stack: _Stack, warmup: Warmup | None, runs: list[int],
            block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray | None, float, float]:
     """Coefficients, their covariance (block sandwich; None without `block_rows`), residual sum of
-    squares, condition number of the column-normalized design. Normal equations with one step of
-    iterative refinement (a few passes over the rows) while their condition is within
-    NORMAL_CONDITION_LIMIT; lstsq (SVD, minimum norm) beyond it. `x` is the caller's fresh design,
-    normalized in place (a long run's design is hundreds of MB)."""
-    norms = np.sqrt(np.einsum("ij,ij->j", x, x))
-    used = norms > 0
-    xs = np.divide(x, norms, out=x) if used.all() else x[:, used] / norms[used]
-    gram = xs.T @ xs
+    squares and condition number of the column-normalized design over `runs`' rows, by passes of row
+    blocks. Normal equations with one step of iterative refinement while their condition is within
+    NORMAL_CONDITION_LIMIT; beyond it a blockwise QR and lstsq of its R (minimum norm)."""
+    blocks = _sum_blocks(stack, runs)
+    sums, rhs = _normal_sums(stack, warmup, blocks)
+    norms = np.sqrt(np.diag(sums))
+    used = np.flatnonzero(norms > 0)
+    scale = norms[used]
+    design = partial(_scaled_design, stack, warmup, used, scale)
+    gram = sums[np.ix_(used, used)] / np.outer(scale, scale)
     eig = np.linalg.eigvalsh(gram)
     if eig[0] > 0 and eig[-1] / eig[0] <= NORMAL_CONDITION_LIMIT:
-        coef_s = np.linalg.solve(gram, xs.T @ y)
-        resid = y - xs @ coef_s
-        coef_s += np.linalg.solve(gram, xs.T @ resid)   # refinement: lstsq's digits at cond x eps
+        coef_s = np.linalg.solve(gram, rhs[used] / scale)
+        coef_s += np.linalg.solve(gram, _residual_pass(stack, blocks, design, coef_s)[0])   # lstsq's digits
         cond = float(np.sqrt(eig[-1] / eig[0]))
     else:
-        coef_s, _, _, sv = np.linalg.lstsq(xs, y, rcond=None)
-        cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
-    resid = y - xs @ coef_s
-    rss = float(resid @ resid)
-    coef = np.zeros(x.shape[1])
-    coef[used] = coef_s / norms[used]
-    if block_rows is None:
+        pieces = ((design(block), stack.target[block]) for block in blocks)
+        coef_s, cond = _blockwise_lstsq(pieces, len(used), sum(b.stop - b.start for b in blocks))
+    _, rss, scores = _residual_pass(stack, blocks, design, coef_s, block_rows)
+    coef = np.zeros(len(norms))
+    coef[used] = coef_s / scale
+    if scores is None:
         return coef, None, rss, cond
     bread = np.linalg.pinv(gram)
-    starts = np.arange(0, len(y), block_rows)
-    blocks = len(starts)
-    score = np.empty(len(y))   # one column's x_i * resid_i at a time: no rows x columns temporary
-    sums = np.column_stack([np.add.reduceat(np.multiply(xs[:, j], resid, out=score), starts)
-                            for j in range(xs.shape[1])])   # each block's score, summed
-    meat = sums.T @ sums * (blocks / max(blocks - 1, 1))   # small-sample factor of cluster-robust errors
-    cov_s = bread @ meat @ bread
-    cov = np.zeros((x.shape[1], x.shape[1]))
-    cov[np.ix_(used, used)] = cov_s / np.outer(norms[used], norms[used])
+    meat = scores.T @ scores * (len(scores) / max(len(scores) - 1, 1))   # cluster-robust small-sample factor
+    cov = np.zeros((len(norms), len(norms)))
+    cov[np.ix_(used, used)] = bread @ meat @ bread / np.outer(scale, scale)
     return coef, cov, rss, cond
 
 
@@ -203,14 +279,15 @@ class _LogMoments:
     rho = tau / least t: a trial's products over the block are then the moments times its
     coefficients, with no logarithm of the block's rows."""
 
-    def __init__(self, m: np.ndarray, uptime_s: np.ndarray):
-        self.m, self.uptime_s = m, uptime_s
+    def __init__(self):
         self._of: dict[int, tuple[float, float, np.ndarray, np.ndarray]] = {}   # block start: moments
 
-    def _moments(self, block: slice) -> tuple[float, float, np.ndarray, np.ndarray]:
-        """(least t, mean ln t, products with [fixed | r0], Gram matrix) of the basis over `block`."""
+    def _moments(self, block: slice, rows: Callable[[], tuple[np.ndarray, np.ndarray]]
+                 ) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """(least t, mean ln t, products with [fixed | r0], Gram matrix) of the basis over `block`,
+        whose [fixed | r0] and clipped uptime `rows()` reads when they are not made yet."""
         if block.start not in self._of:
-            t = self.uptime_s[block]
+            m, t = rows()
             least, ln_t = float(t.min()), np.log(t)
             basis = np.empty((len(t), LOG_SERIES_TERMS + 2))
             basis[:, 0] = 1.0
@@ -218,13 +295,14 @@ class _LogMoments:
             np.divide(least, t, out=basis[:, 2])
             for k in range(3, LOG_SERIES_TERMS + 2):   # v^k by products: a power per element costs 10x
                 np.multiply(basis[:, k - 1], basis[:, 2], out=basis[:, k])
-            self._of[block.start] = (least, float(ln_t.mean()), self.m[block].T @ basis, basis.T @ basis)
+            self._of[block.start] = (least, float(ln_t.mean()), m.T @ basis, basis.T @ basis)
         return self._of[block.start]
 
-    def products(self, block: slice, taus_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def products(self, block: slice, taus_s: np.ndarray,
+                 rows: Callable[[], tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
         """ln(1 + t/tau)'s products with [fixed | r0] ((q+1) x taus) and with itself (taus) over
         `block`, for taus of at most its least t / LOG_SERIES_RATIO."""
-        least, mean_ln, products, gram = self._moments(block)
+        least, mean_ln, products, gram = self._moments(block, rows)
         k = np.arange(1, LOG_SERIES_TERMS + 1)[:, None]
         c = np.vstack([mean_ln - np.log(taus_s), np.ones(len(taus_s)), (-1.0) ** (k + 1) / k * (taus_s / least) ** k])
         return products @ c, np.einsum("ij,ij->j", c, gram @ c)
@@ -236,30 +314,44 @@ class _Factored:
     (so the sums stay at the residual's scale, not the rate's). A trial F(t) column only adds its
     products with those columns, r0 and itself: one pass over the rows per trial (a batch of trials
     shares it), and any set of runs (leave-one-run-out) is solved from its runs' sums. Each small
-    system is guarded: beyond NORMAL_CONDITION_LIMIT the trial is solved by lstsq on its rows instead."""
+    system is guarded: beyond NORMAL_CONDITION_LIMIT the trial is solved on its rows instead (_exact).
+    No [fixed | r0] of all rows is kept: each pass makes it per row block from the stack."""
 
     def __init__(self, stack: _Stack):
         self.stack = stack
-        columns = [stack.fixed[:, j] for j in range(stack.fixed.shape[1]) if j != stack.warm_col]
-        columns = [(c, n) for c in columns + list(stack.dummies.T) if (n := float(np.linalg.norm(c))) > 0]
-        self.q = q = len(columns)
-        self.m = m = np.empty((len(stack.target), q + 1), order="F")   # [normalized fixed columns | r0]
-        for j, (column, norm) in enumerate(columns):
-            np.divide(column, norm, out=m[:, j])
-        fixed, y = m[:, :q], stack.target
-        gram = fixed.T @ fixed
-        b0 = np.linalg.lstsq(gram, fixed.T @ y, rcond=None)[0]
-        b0 += np.linalg.lstsq(gram, fixed.T @ (y - fixed @ b0), rcond=None)[0]   # one refinement step
-        m[:, q] = y - fixed @ b0
-        self.sums = np.stack([m[rows].T @ m[rows] for rows in stack.run_rows])   # per run, (q+1) x (q+1)
-        self.uptime_s = np.maximum(stack.uptime_s, 0.0, out=stack.uptime_s)   # as F(t) clips it: no copy
+        everything = _sum_blocks(stack, list(range(len(stack.run_rows))))
+        sums, rhs = _normal_sums(stack, None, everything)
+        norms = np.sqrt(np.diag(sums))
+        self.columns = np.array([j for j in np.flatnonzero(norms > 0) if j != stack.warm_col], dtype=np.intp)
+        self.norms = norms[self.columns]
+        self.q = len(self.columns)
+        gram = sums[np.ix_(self.columns, self.columns)] / np.outer(self.norms, self.norms)
+        self.b0 = np.linalg.lstsq(gram, rhs[self.columns] / self.norms, rcond=None)[0]
+        correction = sum(m[:, :self.q].T @ m[:, self.q] for m in map(self._fixed_r0, everything))
+        self.b0 = self.b0 + np.linalg.lstsq(gram, correction, rcond=None)[0]   # one refinement step
+        self.sums = np.stack([sum(m.T @ m for m in map(self._fixed_r0, _spans(rows, SUM_BLOCK)))
+                              for rows in stack.run_rows])   # per run, (q+1) x (q+1)
         # per run: its first uptime, and each row block's start and least uptime (computed once: the
         # exponential's trials skip a block by it)
-        self.blocks = [(self.uptime_s[rows].min(), np.arange(rows.start, rows.stop, ROW_BLOCK),
-                        np.minimum.reduceat(self.uptime_s[rows], np.arange(0, rows.stop - rows.start, ROW_BLOCK)))
-                       for rows in stack.run_rows]
+        self.blocks = []
+        for rows in stack.run_rows:
+            least = np.array([self._uptime(block).min() for block in _spans(rows, ROW_BLOCK)])
+            self.blocks.append((least.min(), np.arange(rows.start, rows.stop, ROW_BLOCK), least))
         self._trials: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
-        self._far = _LogMoments(self.m, self.uptime_s)
+        self._far = _LogMoments()
+
+    def _uptime(self, block: slice) -> np.ndarray:
+        """Uptime on `block`'s rows, clipped at 0 as F(t) clips it, s."""
+        return np.maximum(self.stack.uptime_s[block], 0.0)
+
+    def _fixed_r0(self, block: slice) -> np.ndarray:
+        """[normalized fixed columns | r0] on `block`'s rows (r0 about the current b0)."""
+        fixed = _scaled_design(self.stack, None, self.columns, self.norms, block)
+        return np.column_stack([fixed, self.stack.target[block] - fixed @ self.b0])
+
+    def _rows(self, block: slice) -> tuple[np.ndarray, np.ndarray]:
+        """What a trial reads of `block`: [fixed | r0] and the clipped uptime."""
+        return self._fixed_r0(block), self._uptime(block)
 
     def trials(self, form: str, taus_s: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per trial tau: products of its F(t) column with [fixed | r0] and with itself, per run
@@ -273,21 +365,22 @@ class _Factored:
                                                                          strict=True)):
                 for start, block_s in zip(starts, least_s, strict=True):
                     block = slice(start, min(start + ROW_BLOCK, rows.stop))
+                    read = cache(partial(self._rows, block))   # the block's rows, read once if at all
                     if form == "exponential":
                         # exp(-t/tau) is negligible where t/tau > EXP_NEGLIGIBLE past the run's first row
                         live = new * EXP_NEGLIGIBLE >= block_s - first_s
                     else:   # far past tau, ln(1 + t/tau) comes from the block's moments
                         live = new * LOG_SERIES_RATIO > block_s
                         if not live.all():
-                            products, squares = self._far.products(block, new[~live])
+                            products, squares = self._far.products(block, new[~live], read)
                             mf[run][:, ~live] += products
                             ff[run][~live] += squares
                     if not live.any():
                         continue
+                    m, uptime_s = read()
                     shape = (block.stop - block.start, int(live.sum()))
-                    f = warmup_columns(form, self.uptime_s[block], new[live],
-                                       buffer[: shape[0] * shape[1]].reshape(shape))
-                    mf[run][:, live] += self.m[block].T @ f
+                    f = warmup_columns(form, uptime_s, new[live], buffer[: shape[0] * shape[1]].reshape(shape))
+                    mf[run][:, live] += m.T @ f
                     ff[run][live] += np.einsum("ij,ij->j", f, f)
             self._trials.update({(form, t): (mf[:, :, j], ff[:, j]) for j, t in enumerate(new)})
         return [self._trials[(form, t)] for t in taus_s]
@@ -325,9 +418,8 @@ class _Factored:
 
 
 def _exact(stack: _Stack, runs: list[int], warmup: Warmup) -> tuple[np.ndarray, float]:
-    """Coefficients and residual sum of squares by lstsq on the runs' rows (the guard's way out)."""
-    rows = np.concatenate([np.arange(stack.run_rows[r].start, stack.run_rows[r].stop) for r in runs])
-    coef, _, rss, _ = _solve(_design(stack, warmup)[rows], stack.target[rows])
+    """Coefficients and residual sum of squares on the runs' rows by _solve (the guard's way out)."""
+    coef, _, rss, _ = _solve(stack, warmup, runs)
     return coef, rss
 
 
@@ -345,19 +437,24 @@ def _trial_rss(factored: _Factored, form: str, runs: list[int]):
 def _coarse(stack: _Stack) -> _Stack | None:
     """Each run's rows averaged in blocks of COARSE_STEP (the scan's rows on long data; means, not
     every COARSE_STEP-th row: a quantized rate's noise is high-pass and averages out, while picking rows
-    would alias it onto the slow regressors); None for shorter data."""
+    would alias it onto the slow regressors); None for shorter data. One pass of row blocks; the result
+    is in memory (1/COARSE_STEP of the rows), the per-segment offsets' means (no longer one-hot) as
+    dense columns after the terms' (rows / COARSE_STEP x offsets)."""
     if len(stack.target) < COARSE_STEP * COARSE_MIN_ROWS:
         return None
-    per_run = [np.arange(r.start, r.stop, COARSE_STEP) for r in stack.run_rows]   # each run's block starts
-    starts = np.concatenate(per_run)
-    counts = np.diff(np.append(starts, len(stack.target)))
-
-    def means(a: np.ndarray) -> np.ndarray:
-        return np.add.reduceat(a, starts, axis=0) / (counts if a.ndim == 1 else counts[:, None])
-    ends = np.cumsum([0] + [len(b) for b in per_run])
-    return _Stack(np.asfortranarray(means(stack.fixed)), stack.warm_col, means(np.maximum(stack.uptime_s, 0.0)),
-                  means(stack.target), means(stack.dummies), stack.block_rows,
-                  tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True)))
+    size = max(1, SUM_BLOCK // COARSE_STEP) * COARSE_STEP   # pass blocks hold whole groups of a run
+    fixed, uptime, target, ends = [], [], [], [0]
+    for rows in stack.run_rows:
+        for block in _spans(rows, size):
+            starts = np.arange(0, block.stop - block.start, COARSE_STEP)
+            counts = np.diff(np.append(starts, block.stop - block.start))
+            fixed.append(np.add.reduceat(_block_design(stack, block, None), starts, axis=0) / counts[:, None])
+            uptime.append(np.add.reduceat(np.maximum(stack.uptime_s[block], 0.0), starts) / counts)
+            target.append(np.add.reduceat(stack.target[block], starts) / counts)
+        ends.append(sum(len(t) for t in target))
+    return _Stack(np.vstack(fixed), stack.warm_col, np.concatenate(uptime), np.concatenate(target), None, 0,
+                  stack.block_rows, tuple(slice(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True)),
+                  stack.run_spans_s)
 
 
 class _Search:
@@ -394,7 +491,8 @@ class _Search:
         """Residual sum of squares of each run under the fit (this form) on all the other runs, from
         the same factored sums as the fit on all of them."""
         factored = self.full
-        runs = list(range(len(factored.stack.run_rows)))
+        stack = factored.stack
+        runs = list(range(len(stack.run_rows)))
         total = 0.0
         for i in runs:
             train = runs[:i] + runs[i + 1:]
@@ -405,37 +503,36 @@ class _Search:
                 total += factored.rss([i], solved[0], trial)
                 continue
             warmup = Warmup(form, tau)
-            coef, _ = _exact(factored.stack, train, warmup)
-            rows = factored.stack.run_rows[i]
-            resid = factored.stack.target[rows] - _design(factored.stack, warmup)[rows] @ coef
-            total += float(resid @ resid)
+            coef, _ = _exact(stack, train, warmup)
+            design = partial(_block_design, stack, warmup=warmup)
+            total += _residual_pass(stack, _sum_blocks(stack, [i]), design, coef)[1]
         return total
 
 
-def _tau_max(stack: _Stack, frames: list[pd.DataFrame]) -> float:
+def _tau_max(stack: _Stack) -> float:
     """Longest tau searched: a fraction of the longest run's operating time (uptime span), s."""
-    span = max(float(np.ptp(f["time_s"].to_numpy(dtype=np.float64))) for f in frames)
-    if stack.uptime_s.min() > span:   # F(t) would be flat over the data: K5 undetermined
+    span = max(stack.run_spans_s)
+    first_s = min(float(np.min(stack.uptime_s[block])) for block in _sum_blocks(stack, range(len(stack.run_rows))))
+    if first_s > span:   # F(t) would be flat over the data: K5 undetermined
         raise ValueError("F(t) cannot be fitted: the data does not start near switch-on (time_s is the "
-                         f"operating time; its first valid sample is at {stack.uptime_s.min():.0f} s); "
+                         f"operating time; its first valid sample is at {first_s:.0f} s); "
                          "fit model (3), or give the time since switch-on")
     return max(TAU_MAX_FRACTION * span, 2 * TAU_MIN_S)
 
 
-def _best_warmup(stack: _Stack, frames: list[pd.DataFrame],
-                 processing: Processing) -> tuple[Warmup, dict[str, float], str]:
+def _best_warmup(stack: _Stack, processing: Processing) -> tuple[Warmup, dict[str, float], str]:
     """F(t) form and tau: the form by leave-one-run-out when two runs or more allow (and the
     offsets are not per segment), else by least in-sample residual; tau always on all the data."""
-    tau_max = _tau_max(stack, frames)
+    tau_max = _tau_max(stack)
     search = _Search(stack)
-    runs = list(range(len(frames)))
+    runs = list(range(len(stack.run_rows)))
     fitted = {form: search.best_tau(form, runs, tau_max) for form in WARMUP_FORMS}
     held_out = ({form: search.held_out_rss(form, tau_max) for form in WARMUP_FORMS}
-                if len(frames) >= 2 and processing.omega0 == "given" else None)
+                if len(runs) >= 2 and processing.omega0 == "given" else None)
     rss_by_form = {form: rss for form, (_, rss) in fitted.items()}
     if held_out is not None:
         form = min(held_out, key=held_out.get)
-        how = (f"leave-one-run-out over {len(frames)} runs (held-out residual sum of squares "
+        how = (f"leave-one-run-out over {len(runs)} runs (held-out residual sum of squares "
                + ", ".join(f"{f} {v:.4g}" for f, v in held_out.items()) + " (deg/h)^2)")
     else:
         form = min(rss_by_form, key=rss_by_form.get)
@@ -445,7 +542,7 @@ def _best_warmup(stack: _Stack, frames: list[pd.DataFrame],
         warnings.warn(WarmupBoundWarning(
             f"F(t) {form}: tau {tau:.0f} s is at the bound ({TAU_MAX_FRACTION:g} x the longest run, "
             f"{tau_max:.0f} s): the warm-up does not end within the data; F(t) then acts as a trend"),
-            stacklevel=4)
+            stacklevel=5)
     how += f"; tau searched {TAU_MIN_S:g} s .. {tau_max:.0f} s ({TAU_MAX_FRACTION:g} x the longest run)"
     return Warmup(form, tau), rss_by_form, how
 
@@ -454,32 +551,39 @@ def fit(frames: pd.DataFrame | list[pd.DataFrame], model: str = "4",
         processing: Processing = Processing()) -> Fit:
     """Fit model "1", "3" or "4" on one run or several runs stacked."""
     frames = [frames] if isinstance(frames, pd.DataFrame) else list(frames)
+    spec = MODELS[model]
+    return fit_stack(_stack(frames, spec, processing), spec, processing)
+
+
+def fit_stack(stack: _Stack, spec: Model, processing: Processing) -> Fit:
+    """Fit `spec` on stacked rows (in memory, or on disk from a streamed build): every pass reads
+    the stack by row blocks, so the fit's own memory is a few blocks, per-block sums and the coarse
+    rows of long data."""
     # the fit's matrix products are a few columns wide (memory-bound): OpenBLAS threads gain little
     # on them and spin-wait, costing more CPU than the products (seen: 5x on a loaded 2-core machine)
     with threadpool_limits(1, user_api="blas"):
-        return _fit(frames, MODELS[model], processing)
+        return _fit_stack(stack, spec, processing)
 
 
-def _fit(frames: list[pd.DataFrame], spec: Model, processing: Processing) -> Fit:
+def _fit_stack(stack: _Stack, spec: Model, processing: Processing) -> Fit:
     model = spec.name
-    stack = _stack(frames, spec, processing)
-    if len(stack.target) <= len(spec.terms) + stack.dummies.shape[1]:
-        raise ValueError(f"only {len(stack.target)} valid samples: too few to fit model ({model})")
-    warmup, warmup_rss, chosen_by = (_best_warmup(stack, frames, processing) if spec.has_warmup
-                                     else (None, {}, ""))
-    coef, cov, rss, cond = _solve(_design(stack, warmup, in_place=True), stack.target, stack.block_rows)
+    rows = len(stack.target)
+    if rows <= len(spec.terms) + stack.offsets:
+        raise ValueError(f"only {rows} valid samples: too few to fit model ({model})")
+    warmup, warmup_rss, chosen_by = (_best_warmup(stack, processing) if spec.has_warmup else (None, {}, ""))
+    coef, cov, rss, cond = _solve(stack, warmup, list(range(len(stack.run_rows))), stack.block_rows)
     err = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     if cond > COLLINEARITY_LIMIT:
         warnings.warn(CollinearityWarning(
             f"model ({model}): condition number {cond:.3g} of the normalized design exceeds "
             f"{COLLINEARITY_LIMIT:g}; the inputs are nearly collinear, coefficients are uncertain"),
-            stacklevel=3)
+            stacklevel=4)
     n = len(spec.terms)   # the per-segment offsets (omega0 "segment") follow the model's terms
     coefficients = tuple(Coefficient(t.coefficient, t.regressor, float(v), float(e), t.unit)
                          for t, v, e in zip(spec.terms, coef[:n], err[:n], strict=True))
     return Fit(model=spec, coefficients=coefficients, processing=processing, warmup=warmup,
-               warmup_rss=warmup_rss, condition_number=cond, n_samples=len(stack.target),
-               residual_rms_dph=float(np.sqrt(rss / len(stack.target))), covariance=cov[:n, :n],
+               warmup_rss=warmup_rss, condition_number=cond, n_samples=rows,
+               residual_rms_dph=float(np.sqrt(rss / rows)), covariance=cov[:n, :n],
                warmup_chosen_by=chosen_by)
 
 
