@@ -178,14 +178,17 @@ def _sum_blocks(stack: _Stack, runs: list[int]) -> list[slice]:
 
 def _block_design(stack: _Stack, block: slice, warmup: Warmup | None) -> np.ndarray:
     """Rows `block` of the design: every term (F(t) at `warmup`; zero without one), then the
-    per-segment offsets one-hot. A fresh array: the stack's own columns are never written."""
+    per-segment offsets one-hot. A fresh array, column-major as the passes read it by columns; the
+    stack's own columns are never written."""
     fixed = stack.fixed[block]
-    x = np.zeros((len(fixed), fixed.shape[1] + stack.offsets))
-    x[:, :fixed.shape[1]] = fixed
+    terms = fixed.shape[1]
+    x = np.empty((len(fixed), terms + stack.offsets), order="F")
+    x[:, :terms] = fixed
     if warmup is not None:
         x[:, stack.warm_col] = warmup(stack.uptime_s[block])
     if stack.offsets:
-        x[np.arange(len(x)), fixed.shape[1] + stack.offset[block].astype(np.intp)] = 1.0
+        x[:, terms:] = 0.0
+        x[np.arange(len(x)), terms + stack.offset[block].astype(np.intp)] = 1.0
     return x
 
 
@@ -199,9 +202,15 @@ def _normal_sums(stack: _Stack, warmup: Warmup | None, blocks: list[slice]) -> t
 
 
 def _scaled_design(stack: _Stack, warmup: Warmup | None, columns: np.ndarray, scale: np.ndarray,
-                   block: slice) -> np.ndarray:
-    """Rows `block` of the design's `columns`, each divided by its `scale` (its norm)."""
-    return _block_design(stack, block, warmup)[:, columns] / scale
+                   block: slice, out: np.ndarray | None = None) -> np.ndarray:
+    """Rows `block` of the design's `columns`, each divided by its `scale` (its norm), into `out`'s
+    first columns when given. Column by column: numpy's column gather of an F-ordered array is 10x
+    slower."""
+    x = _block_design(stack, block, warmup)
+    out = np.empty((len(x), len(columns)), order="F") if out is None else out
+    for k, (j, norm) in enumerate(zip(columns, scale, strict=True)):
+        np.divide(x[:, j], norm, out=out[:, k])
+    return out[:, :len(columns)]
 
 
 def _residual_pass(stack: _Stack, blocks: list[slice], design: Callable[[slice], np.ndarray], coef: np.ndarray,
@@ -346,8 +355,10 @@ class _Factored:
 
     def _fixed_r0(self, block: slice) -> np.ndarray:
         """[normalized fixed columns | r0] on `block`'s rows (r0 about the current b0)."""
-        fixed = _scaled_design(self.stack, None, self.columns, self.norms, block)
-        return np.column_stack([fixed, self.stack.target[block] - fixed @ self.b0])
+        m = np.empty((block.stop - block.start, self.q + 1), order="F")
+        fixed = _scaled_design(self.stack, None, self.columns, self.norms, block, out=m)
+        np.subtract(self.stack.target[block], fixed @ self.b0, out=m[:, self.q])
+        return m
 
     def _rows(self, block: slice) -> tuple[np.ndarray, np.ndarray]:
         """What a trial reads of `block`: [fixed | r0] and the clipped uptime."""
