@@ -8,6 +8,8 @@ before its outer product), not the white-noise OLS one, which would be optimisti
 stacked into one system, each with its own F(t) from its own switch-on, so a sweep can be fitted
 together with a static warm-up. The F(t) form is chosen by leave-one-run-out when there are two
 runs or more; its time constant is bounded by the data's length (beyond it exp(-t/tau) is a line).
+Every pass over the stacked rows reads them by row blocks, so a stack whose columns are on disk
+(`fit_stack`) costs the fit a few blocks, per-block sums and the coarse rows of long data.
 """
 
 import warnings
@@ -237,8 +239,8 @@ def _blockwise_lstsq(pieces: Iterable[tuple[np.ndarray, np.ndarray]], columns: i
                      rows: int) -> tuple[np.ndarray, float]:
     """Minimum-norm least squares of y on x fed by row blocks, never stacking the rows: R of [x | y]
     accumulated by QR of [R so far; next block], then lstsq of R's x part on its y column (the same
-    minimizers, singular values and residual as lstsq of x itself) with lstsq's own cut-off for
-    `rows` rows. (coefficients, condition number of x)."""
+    minimizers and singular values as lstsq of x itself) with lstsq's own cut-off for `rows` rows.
+    (coefficients, condition number of x)."""
     r = np.empty((0, columns + 1))
     for x, y in pieces:
         r = np.linalg.qr(np.vstack([r, np.column_stack([x, y])]), mode="r")

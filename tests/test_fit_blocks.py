@@ -59,11 +59,13 @@ def summary(fitted: comp.Fit) -> tuple:
             fitted.condition_number, fitted.residual_rms_dph, fitted.n_samples)
 
 
-@pytest.mark.parametrize(("model", "omega0", "runs"), [
-    ("1", "given", 1), ("3", "given", 3), ("4", "given", 1), ("4", "given", 3),
-    ("4", "segment", 1), ("4", "segment", 3), ("3", "segment", 3)])
-def test_a_stack_on_disk_fits_bit_for_bit_as_the_same_stack_in_memory(small_blocks, tmp_path, model, omega0,
-                                                                      runs) -> None:
+@pytest.mark.parametrize(("model", "omega0", "runs", "guard"), [
+    ("1", "given", 1, 1e10), ("3", "given", 3, 1e10), ("4", "given", 1, 1e10), ("4", "given", 3, 1e10),
+    ("4", "segment", 1, 1e10), ("4", "segment", 3, 1e10), ("3", "segment", 3, 1e10), ("4", "given", 3, 1.0)])
+def test_a_stack_on_disk_fits_bit_for_bit_as_the_same_stack_in_memory(small_blocks, monkeypatch, tmp_path, model,
+                                                                      omega0, runs, guard) -> None:
+    """Guard 1.0: every trial and held-out run is solved on its rows (the blockwise QR)."""
+    monkeypatch.setattr(fit_module, "NORMAL_CONDITION_LIMIT", guard)
     processing = comp.Processing(omega0=omega0)
     stack = fit_module._stack(runs_of(runs, omega0), MODELS[model], processing)
     in_memory = fit_module.fit_stack(stack, MODELS[model], processing)
