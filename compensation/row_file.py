@@ -62,31 +62,40 @@ class RowFile:
         self._remove()
 
 
-def _remove(fd: int, path: Path) -> None:
-    os.close(fd)
-    path.unlink(missing_ok=True)
-
-
 class RowsFile:
-    """float64 rows of `columns` values on disk, row-major; rows [a, b) slice as a (b-a) x columns array."""
+    """float64 rows of `columns` values, row-major in one RowFile: a design's columns on disk (a fit's
+    stack built from streamed input), read back by row blocks ([a:b] is a (b - a, columns) array)."""
 
     def __init__(self, workdir: Path, columns: int, prefix: str = "rows-") -> None:
-        self._flat = RowFile(workdir, prefix)
         self.columns = columns
+        self._values = RowFile(workdir, prefix)
+
+    @property
+    def path(self) -> Path:
+        return self._values.path
 
     @property
     def shape(self) -> tuple[int, int]:
         return len(self), self.columns
 
     def append(self, rows: np.ndarray) -> None:
-        self._flat.append(np.asarray(rows, dtype=np.float64).reshape(-1, self.columns).ravel())
+        if rows.ndim != 2 or rows.shape[1] != self.columns:
+            raise ValueError(f"{self.path}: rows of {self.columns} values expected, got shape {rows.shape}")
+        self._values.append(rows.ravel())
 
     def __len__(self) -> int:
-        return len(self._flat) // self.columns
+        return len(self._values) // self.columns
 
     def __getitem__(self, rows: slice) -> np.ndarray:
         start, stop, _ = rows.indices(len(self))
-        return self._flat.read(start * self.columns, max(start, stop) * self.columns).reshape(-1, self.columns)
+        stop = max(start, stop)
+        return self._values.read(start * self.columns, stop * self.columns).reshape(stop - start, self.columns)
 
     def close(self) -> None:
-        self._flat.close()
+        self._values.close()
+
+
+def _remove(fd: int, path: Path) -> None:
+    os.close(fd)
+    path.unlink(missing_ok=True)
+

@@ -21,7 +21,7 @@ from compensation.inputs import Processing, segments, valid_rows
 from compensation.load import LoadWarning
 from compensation.models import MODELS, Model
 from compensation.row_file import RowFile, RowsFile
-from compensation.streamed_inputs import FilteredInputs, column, survey
+from compensation.streamed_inputs import FilteredInputs, survey
 
 
 def fit_blocks(runs: list[Iterable[pd.DataFrame]], model: str = "4", processing: Processing = Processing()) -> Fit:
