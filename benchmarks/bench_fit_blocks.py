@@ -27,28 +27,28 @@ def main(rows: int) -> None:
         workdir = Path(tmp)
         build = child("build", workdir, str(rows))
         print(f"{rows} rows, stack of {build['columns']} columns built in {build['wall_s']:.1f} s "
-              f"(peak {build['peak_mb']:.0f} MB, in its own process)")
+              f"(peak {build['peak_mib']:.0f} MiB, in its own process)")
         for mode, what in (("disk", "fit_stack, stack on disk"), ("memory", "fit_stack, stack in memory"),
                            ("frame", "compensation.fit on the frame")):
             run = child(mode, workdir, str(rows))
-            print(f"{what:32s} {run['wall_s']:6.2f} s wall; peak RSS {run['peak_mb']:5.0f} MB, "
-                  f"{run['rss_before_mb']:5.0f} MB before the fit (+{run['peak_mb'] - run['rss_before_mb']:.0f} MB); "
-                  f"{run['warmup']}, K1 {run['k1']:.9f}")
+            before, peak = run["rss_before_mib"], run["peak_mib"]
+            print(f"{what:32s} {run['wall_s']:6.2f} s wall; peak RSS {peak:5.0f} MiB, {before:5.0f} MiB before "
+                  f"the fit (+{peak - before:.0f} MiB); {run['warmup']}, K1 {run['k1']:.9f}")
 
 
 def child(mode: str, workdir: Path, rows: str) -> dict:
-    """Run this file as `mode` in a fresh process: its printed result, with its peak RSS (MB)."""
+    """Run this file as `mode` in a fresh process: its printed result, with its peak RSS (MiB)."""
     process = subprocess.Popen([sys.executable, __file__, mode, str(workdir), rows], stdout=subprocess.PIPE)
     out = process.stdout.read()
     _, status, usage = os.wait4(process.pid, 0)
     process.returncode = os.waitstatus_to_exitcode(status)
     if process.returncode:
         raise SystemExit(f"{mode} child failed with exit code {process.returncode}")
-    return {**json.loads(out), "peak_mb": usage.ru_maxrss / 1024}   # ru_maxrss in KiB on Linux
+    return {**json.loads(out), "peak_mib": usage.ru_maxrss / 1024}   # ru_maxrss in KiB on Linux
 
 
-def rss_mb() -> float:
-    """This process's resident set now, MB."""
+def rss_mib() -> float:
+    """This process's resident set now, MiB."""
     line = next(x for x in Path("/proc/self/status").read_text().splitlines() if x.startswith("VmRSS:"))
     return int(line.split()[1]) / 1024
 
@@ -105,11 +105,11 @@ def fitted(mode: str, workdir: Path, rows: int) -> dict:
     import compensation as comp
     fit_module = importlib.import_module("compensation.fit")
     data = frame_of(rows) if mode == "frame" else stack_of(workdir, on_disk=mode == "disk")
-    before = rss_mb()
+    before = rss_mib()
     start = time.perf_counter()
     result = (comp.fit(data, "4") if mode == "frame"
               else fit_module.fit_stack(data, comp.MODELS["4"], comp.Processing()))
-    return {"wall_s": time.perf_counter() - start, "rss_before_mb": before,
+    return {"wall_s": time.perf_counter() - start, "rss_before_mib": before,
             "warmup": f"{result.warmup.form} tau {result.warmup.tau_s:.3f} s", "k1": result.coefficients[0].value}
 
 
