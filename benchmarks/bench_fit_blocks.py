@@ -60,15 +60,17 @@ def frame_of(rows: int):
 
 def build(workdir: Path, rows: int) -> dict:
     """The stack of the frame's model (4) fit, as raw float64 files and its shape in stack.json."""
-    import numpy as np
 
     import compensation as comp
-    fit_module = importlib.import_module("compensation.fit")   # the module (compensation.fit is the function)
+    from compensation.stack import stacked
+    from compensation.streamed_inputs import FrameBlocks
     start = time.perf_counter()
-    stack = fit_module._stack([frame_of(rows)], comp.MODELS["4"], comp.Processing())
-    np.ascontiguousarray(stack.fixed).tofile(workdir / "fixed.f64")
-    stack.uptime_s.tofile(workdir / "uptime_s.f64")
-    stack.target.tofile(workdir / "target.f64")
+    stack, files = stacked([FrameBlocks(frame_of(rows))], comp.MODELS["4"], comp.Processing(), workdir)
+    stack.fixed[:].tofile(workdir / "fixed.f64")
+    stack.uptime_s[:].tofile(workdir / "uptime_s.f64")
+    stack.target[:].tofile(workdir / "target.f64")
+    for f in files:
+        f.close()
     (workdir / "stack.json").write_text(json.dumps({
         "columns": stack.fixed.shape[1], "warm_col": stack.warm_col, "block_rows": stack.block_rows,
         "run_rows": [[r.start, r.stop] for r in stack.run_rows], "run_spans_s": stack.run_spans_s}))
@@ -80,7 +82,7 @@ def stack_of(workdir: Path, on_disk: bool):
     import numpy as np
 
     from compensation.row_file import RowFile, RowsFile
-    fit_module = importlib.import_module("compensation.fit")
+    from compensation.stack import Stack
     shape = json.loads((workdir / "stack.json").read_text())
     columns = shape["columns"]
 
@@ -95,9 +97,9 @@ def stack_of(workdir: Path, on_disk: bool):
                 rows_file.append(block.reshape(-1, width) if width > 1 else block)
         return rows_file
 
-    return fit_module._Stack(load("fixed", columns), shape["warm_col"], load("uptime_s", 1), load("target", 1),
-                             None, 0, shape["block_rows"], tuple(slice(a, b) for a, b in shape["run_rows"]),
-                             tuple(shape["run_spans_s"]))
+    return Stack(load("fixed", columns), shape["warm_col"], load("uptime_s", 1), load("target", 1),
+                 None, 0, shape["block_rows"], tuple(slice(a, b) for a, b in shape["run_rows"]),
+                 tuple(shape["run_spans_s"]))
 
 
 def fitted(mode: str, workdir: Path, rows: int) -> dict:

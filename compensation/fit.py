@@ -12,11 +12,12 @@ Every pass over the stacked rows reads them by row blocks, so a stack whose colu
 (`fit_stack`) costs the fit a few blocks, per-block sums and the coarse rows of long data.
 """
 
+import tempfile
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import cache, partial
-from typing import Protocol
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -24,8 +25,10 @@ from scipy import optimize
 from threadpoolctl import threadpool_limits
 
 from compensation.filters import sample_interval
-from compensation.inputs import Processing, model_inputs, omega0, segments, valid_rows
+from compensation.inputs import Processing, model_inputs, valid_rows
 from compensation.models import MODELS, WARMUP_FORMS, Model, ModelInputs, Warmup, warmup_columns
+from compensation.stack import Stack, stacked
+from compensation.streamed_inputs import FrameBlocks
 
 # Condition number of the column-normalized design above which coefficients are ill-determined
 # (Belsley's rule of thumb puts strong collinearity at 30..100; we warn later, at 1000).
@@ -104,96 +107,17 @@ class Fit:
         return self.model.bias_tc(inputs, self.warmup, k)
 
 
-class Rows(Protocol):
-    """Rows that slice like an array, [a:b] giving an ndarray: a numpy array, or a column or rows on
-    disk (compensation.row_file.RowFile, RowsFile), so a stack never has to be whole in memory."""
-
-    def __len__(self) -> int: ...
-
-    def __getitem__(self, rows: slice) -> np.ndarray: ...
-
-
-Column = Rows   # one float64 value per row
-
-
-@dataclass(frozen=True)
-class _Stack:
-    """Per-run design pieces stacked once; only the F(t) column changes during the tau search. Every
-    pass of the fit reads them by row blocks, so they may live on disk."""
-
-    fixed: Rows              # rows x len(model.terms): every term's column, F(t)'s left zero
-    warm_col: int | None
-    uptime_s: Column         # not clipped at 0 (F(t) clips it)
-    target: Column
-    offset: Column | None    # omega0 "segment": per row the index (float64) of its (run, segment) offset,
-                             # 0 .. offsets - 1 in order of first appearance; else None
-    offsets: int             # number of per-segment offset columns (0 when offset is None)
-    block_rows: int          # rows per block of the robust covariance (one low-pass cutoff period)
-    run_rows: tuple[slice, ...]      # each run's rows, in order
-    run_spans_s: tuple[float, ...]   # each run's time span (ptp of time_s over all its rows), s
-
-
-def warm_column(model: Model) -> int | None:
-    """Index of F(t)'s term in `model`, whose column the warm-up search fills; None without one."""
-    names = [t.regressor for t in model.terms]
-    return names.index("F(t)") if "F(t)" in names else None
-
-
-def stack_rows(model: Model, processing: Processing, inputs: ModelInputs, frame: pd.DataFrame, mask: np.ndarray,
-               warm_col: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The stack's rows of `frame` (a run, or a block of one with its model `inputs`) on its `mask`:
-    every term's column but F(t)'s (left zero; K0's too when the offsets are per segment), the target
-    (rate - Omega_0 given, or the rate when Omega_0 is estimated per segment), the uptime."""
-    rows = np.zeros((int(mask.sum()), len(model.terms)))
-    for j, term in enumerate(model.terms):
-        if j != warm_col and not (processing.omega0 == "segment" and term.regressor == "1"):
-            rows[:, j] = term.feature(inputs, None)[mask]
-    rate = frame["rate_dph"].to_numpy(dtype=np.float64)[mask]
-    if processing.omega0 == "given":
-        rate = rate - omega0(frame, processing, np.zeros(len(frame)))[mask]
-    return rows, rate, inputs.uptime_s[mask]
-
-
-def _stack(frames: list[pd.DataFrame], model: Model, processing: Processing) -> _Stack:
-    masks = [valid_rows(f) for f in frames]
-    ends = np.cumsum([0] + [int(m.sum()) for m in masks])
-    names = [t.regressor for t in model.terms]
-    warm_col = warm_column(model)
-    fixed = np.zeros((int(ends[-1]), len(names)), order="F")
-    uptimes, targets, offset_keys = [], [], []
-    for run, (frame, mask) in enumerate(zip(frames, masks, strict=True)):
-        rows, target, uptime = stack_rows(model, processing, model_inputs(frame, processing), frame, mask, warm_col)
-        fixed[ends[run]:ends[run + 1]] = rows
-        targets.append(target)
-        uptimes.append(uptime)
-        if processing.omega0 == "segment":
-            offset_keys.append([(run, s) for s in segments(frame)[mask]])
-    if not np.isfinite(fixed).all():   # rows counted only for the message (slow across F-ordered columns)
-        raise ValueError(f"{int((~np.isfinite(fixed).all(axis=1)).sum())} valid rows have non-finite model inputs")
-    offset, offsets = None, 0
-    if processing.omega0 == "segment":
-        keys = [k for run_keys in offset_keys for k in run_keys]
-        labels = {k: i for i, k in enumerate(dict.fromkeys(keys))}
-        offset, offsets = np.array([labels[k] for k in keys], dtype=np.float64), len(labels)
-    dt_s = min(sample_interval(f["time_s"].to_numpy(dtype=np.float64)) for f in frames)
-    block_rows = max(1, int(round(processing.lowpass.cutoff_period_s / dt_s)))
-    run_rows = tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True))
-    spans = tuple(float(np.ptp(f["time_s"].to_numpy(dtype=np.float64))) for f in frames)
-    return _Stack(fixed, warm_col, np.concatenate(uptimes), np.concatenate(targets), offset, offsets,
-                  block_rows, run_rows, spans)
-
-
 def _spans(rows: slice, size: int) -> list[slice]:
     """`rows` cut in consecutive blocks of `size` rows (the last one shorter)."""
     return [slice(a, min(a + size, rows.stop)) for a in range(rows.start, rows.stop, size)]
 
 
-def _sum_blocks(stack: _Stack, runs: list[int]) -> list[slice]:
+def _sum_blocks(stack: Stack, runs: list[int]) -> list[slice]:
     """The row blocks of the sum passes over `runs`' rows."""
     return [block for r in runs for block in _spans(stack.run_rows[r], SUM_BLOCK)]
 
 
-def _block_design(stack: _Stack, block: slice, warmup: Warmup | None) -> np.ndarray:
+def _block_design(stack: Stack, block: slice, warmup: Warmup | None) -> np.ndarray:
     """Rows `block` of the design: every term (F(t) at `warmup`; zero without one), then the
     per-segment offsets one-hot. A fresh array, column-major as the passes read it by columns; the
     stack's own columns are never written."""
@@ -209,7 +133,7 @@ def _block_design(stack: _Stack, block: slice, warmup: Warmup | None) -> np.ndar
     return x
 
 
-def _normal_sums(stack: _Stack, warmup: Warmup | None, blocks: list[slice]) -> tuple[np.ndarray, np.ndarray]:
+def _normal_sums(stack: Stack, warmup: Warmup | None, blocks: list[slice]) -> tuple[np.ndarray, np.ndarray]:
     """X^T X and X^T y of the design over `blocks` (its column norms are the root of the diagonal)."""
     gram, rhs = 0.0, 0.0
     for block in blocks:
@@ -218,7 +142,7 @@ def _normal_sums(stack: _Stack, warmup: Warmup | None, blocks: list[slice]) -> t
     return gram, rhs
 
 
-def _scaled_design(stack: _Stack, warmup: Warmup | None, columns: np.ndarray, scale: np.ndarray,
+def _scaled_design(stack: Stack, warmup: Warmup | None, columns: np.ndarray, scale: np.ndarray,
                    block: slice, out: np.ndarray | None = None) -> np.ndarray:
     """Rows `block` of the design's `columns`, each divided by its `scale` (its norm), into `out`'s
     first columns when given. Column by column: numpy's column gather of an F-ordered array is 10x
@@ -230,7 +154,7 @@ def _scaled_design(stack: _Stack, warmup: Warmup | None, columns: np.ndarray, sc
     return out[:, :len(columns)]
 
 
-def _residual_pass(stack: _Stack, blocks: list[slice], design: Callable[[slice], np.ndarray], coef: np.ndarray,
+def _residual_pass(stack: Stack, blocks: list[slice], design: Callable[[slice], np.ndarray], coef: np.ndarray,
                    block_rows: int | None = None) -> tuple[np.ndarray, float, np.ndarray | None]:
     """Over `blocks`, with r = y - design @ coef: design^T r, r^T r and, given `block_rows`, each
     covariance block's score (design^T r over its rows; the blocks run over the stacked rows from row 0
@@ -265,7 +189,7 @@ def _blockwise_lstsq(pieces: Iterable[tuple[np.ndarray, np.ndarray]], columns: i
     return coef, float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
 
 
-def _solve(stack: _Stack, warmup: Warmup | None, runs: list[int],
+def _solve(stack: Stack, warmup: Warmup | None, runs: list[int],
            block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray | None, float, float]:
     """Coefficients, their covariance (block sandwich; None without `block_rows`), residual sum of
     squares and condition number of the column-normalized design over `runs`' rows, by passes of row
@@ -343,7 +267,7 @@ class _Factored:
     system is guarded: beyond NORMAL_CONDITION_LIMIT the trial is solved on its rows instead (_exact).
     No [fixed | r0] of all rows is kept: each pass makes it per row block from the stack."""
 
-    def __init__(self, stack: _Stack):
+    def __init__(self, stack: Stack):
         self.stack = stack
         everything = _sum_blocks(stack, list(range(len(stack.run_rows))))
         sums, rhs = _normal_sums(stack, None, everything)
@@ -445,7 +369,7 @@ class _Factored:
         return float(s[-1, -1] - 2 * z @ s[:-1, -1] + z @ s[:-1, :-1] @ z)
 
 
-def _exact(stack: _Stack, runs: list[int], warmup: Warmup) -> tuple[np.ndarray, float]:
+def _exact(stack: Stack, runs: list[int], warmup: Warmup) -> tuple[np.ndarray, float]:
     """Coefficients and residual sum of squares on the runs' rows by _solve (the guard's way out)."""
     coef, _, rss, _ = _solve(stack, warmup, runs)
     return coef, rss
@@ -462,7 +386,7 @@ def _trial_rss(factored: _Factored, form: str, runs: list[int]):
     return rss
 
 
-def _coarse(stack: _Stack) -> _Stack | None:
+def _coarse(stack: Stack) -> Stack | None:
     """Each run's rows averaged in blocks of COARSE_STEP (the scan's rows on long data; means, not
     every COARSE_STEP-th row: a quantized rate's noise is high-pass and averages out, while picking rows
     would alias it onto the slow regressors); None for shorter data. One pass of row blocks; the result
@@ -480,7 +404,7 @@ def _coarse(stack: _Stack) -> _Stack | None:
             uptime.append(np.add.reduceat(np.maximum(stack.uptime_s[block], 0.0), starts) / counts)
             target.append(np.add.reduceat(stack.target[block], starts) / counts)
         ends.append(sum(len(t) for t in target))
-    return _Stack(np.vstack(fixed), stack.warm_col, np.concatenate(uptime), np.concatenate(target), None, 0,
+    return Stack(np.vstack(fixed), stack.warm_col, np.concatenate(uptime), np.concatenate(target), None, 0,
                   stack.block_rows, tuple(slice(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True)),
                   stack.run_spans_s)
 
@@ -488,7 +412,7 @@ def _coarse(stack: _Stack) -> _Stack | None:
 class _Search:
     """The warm-up search's sums: of all rows, and of the coarse rows that scan long data."""
 
-    def __init__(self, stack: _Stack):
+    def __init__(self, stack: Stack):
         self.full = _Factored(stack)
         coarse = _coarse(stack)
         self.coarse = None if coarse is None else _Factored(coarse)
@@ -537,7 +461,7 @@ class _Search:
         return total
 
 
-def _tau_max(stack: _Stack) -> float:
+def _tau_max(stack: Stack) -> float:
     """Longest tau searched: a fraction of the longest run's operating time (uptime span), s."""
     span = max(stack.run_spans_s)
     first_s = min(float(np.min(stack.uptime_s[block])) for block in _sum_blocks(stack, range(len(stack.run_rows))))
@@ -548,7 +472,7 @@ def _tau_max(stack: _Stack) -> float:
     return max(TAU_MAX_FRACTION * span, 2 * TAU_MIN_S)
 
 
-def _best_warmup(stack: _Stack, processing: Processing) -> tuple[Warmup, dict[str, float], str]:
+def _best_warmup(stack: Stack, processing: Processing) -> tuple[Warmup, dict[str, float], str]:
     """F(t) form and tau: the form by leave-one-run-out when two runs or more allow (and the
     offsets are not per segment), else by least in-sample residual; tau always on all the data."""
     tau_max = _tau_max(stack)
@@ -575,15 +499,24 @@ def _best_warmup(stack: _Stack, processing: Processing) -> tuple[Warmup, dict[st
     return Warmup(form, tau), rss_by_form, how
 
 
-def fit(frames: pd.DataFrame | list[pd.DataFrame], model: str = "4",
+def fit(runs: pd.DataFrame | list[pd.DataFrame | Iterable[pd.DataFrame]], model: str = "4",
         processing: Processing = Processing()) -> Fit:
-    """Fit model "1", "3" or "4" on one run or several runs stacked."""
-    frames = [frames] if isinstance(frames, pd.DataFrame) else list(frames)
+    """Fit model "1", "3" or "4" on one run or several runs stacked. A run is a frame, or re-iterable
+    row blocks (compensation.csv_blocks.CsvBlocks: a CSV never loaded whole); either way its rows
+    are stacked onto disk block by block (compensation.stack), so no run need be held for the fit."""
+    runs = [runs] if isinstance(runs, pd.DataFrame) else list(runs)
     spec = MODELS[model]
-    return fit_stack(_stack(frames, spec, processing), spec, processing)
+    with tempfile.TemporaryDirectory(prefix="gyrobench-fit-") as tmp:
+        stack, files = stacked([FrameBlocks(r) if isinstance(r, pd.DataFrame) else r for r in runs], spec,
+                               processing, Path(tmp))
+        try:
+            return fit_stack(stack, spec, processing)
+        finally:
+            for f in files:
+                f.close()
 
 
-def fit_stack(stack: _Stack, spec: Model, processing: Processing) -> Fit:
+def fit_stack(stack: Stack, spec: Model, processing: Processing) -> Fit:
     """Fit `spec` on stacked rows (in memory, or on disk from a streamed build): every pass reads
     the stack by row blocks, so the fit's own memory is a few blocks, per-block sums and the coarse
     rows of long data."""
@@ -593,7 +526,7 @@ def fit_stack(stack: _Stack, spec: Model, processing: Processing) -> Fit:
         return _fit_stack(stack, spec, processing)
 
 
-def _fit_stack(stack: _Stack, spec: Model, processing: Processing) -> Fit:
+def _fit_stack(stack: Stack, spec: Model, processing: Processing) -> Fit:
     model = spec.name
     rows = len(stack.target)
     if rows <= len(spec.terms) + stack.offsets:

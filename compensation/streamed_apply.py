@@ -14,7 +14,7 @@ to 1e-9 (the phase's mean is summed blockwise).
 
 import tempfile
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -26,25 +26,9 @@ from compensation.fit import Fit
 from compensation.inputs import Processing, segments, valid_rows
 from compensation.load import LoadWarning
 from compensation.row_file import RowFile
-from compensation.streamed_inputs import FilteredInputs, RunShape, column, survey
+from compensation.streamed_inputs import BLOCK_ROWS, FilteredInputs, RunShape, column, survey
 from compensation.streamed_lowpass import StreamedLowPass
 from compensation.streamed_window import StreamedWindow
-
-BLOCK_ROWS = 1 << 18   # rows per block of a run held in memory
-
-
-class FrameBlocks:
-    """A run already in memory (a loaded recording) seen as row blocks, like a CsvBlocks."""
-
-    def __init__(self, frame: pd.DataFrame, rows: int = BLOCK_ROWS):
-        self._frame = frame
-        self._rows = rows
-        self.columns = list(frame.columns)
-        self.name = str(frame.attrs.get("name", ""))
-
-    def __iter__(self) -> Iterator[pd.DataFrame]:
-        for start in range(0, len(self._frame), self._rows):
-            yield self._frame.iloc[start:start + self._rows]
 
 
 def apply_streamed(fit: Fit, blocks: Iterable[pd.DataFrame], write: Callable[[pd.DataFrame], None],

@@ -5,7 +5,7 @@ Shared by `bench apply` (compensation.streamed_apply) and the fit of runs too lo
 (compensation.streamed_fit): both must see the same inputs as the in-memory `model_inputs`.
 """
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,6 +16,22 @@ from compensation.inputs import Processing, valid_rows
 from compensation.models import ModelInputs
 from compensation.streamed_lowpass import FilteredSignal, StreamedLowPass
 from compensation.time_steps import TimeSteps
+
+BLOCK_ROWS = 1 << 18   # rows per block of a run held in memory
+
+
+class FrameBlocks:
+    """A run already in memory (a loaded recording) seen as row blocks, like a CsvBlocks."""
+
+    def __init__(self, frame: pd.DataFrame, rows: int = BLOCK_ROWS):
+        self._frame = frame
+        self._rows = rows
+        self.columns = list(frame.columns)
+        self.name = str(frame.attrs.get("name", ""))
+
+    def __iter__(self) -> Iterator[pd.DataFrame]:
+        for start in range(0, len(self._frame), self._rows):
+            yield self._frame.iloc[start:start + self._rows]
 
 
 @dataclass(frozen=True)

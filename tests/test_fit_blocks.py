@@ -11,6 +11,8 @@ import pytest
 import compensation as comp
 from compensation.models import MODELS
 from compensation.row_file import RowFile, RowsFile
+from compensation.stack import Stack, stacked
+from compensation.streamed_inputs import FrameBlocks
 from compensation.synthetic import model4_run
 
 fit_module = sys.modules["compensation.fit"]
@@ -32,6 +34,17 @@ def runs_of(count: int, omega0: str) -> list:
     if omega0 == "segment":
         frames = [f.drop(columns="omega0_dph").assign(segment=(f["time_s"] // 4000).astype(int)) for f in frames]
     return frames
+
+
+def in_memory(frames: list, model: str, processing: comp.Processing, workdir) -> Stack:
+    """The runs' stack (built block by block onto disk) with every column read into memory."""
+    stack, files = stacked([FrameBlocks(f) for f in frames], MODELS[model], processing, workdir)
+    try:
+        return dataclasses.replace(stack, fixed=stack.fixed[:], uptime_s=stack.uptime_s[:], target=stack.target[:],
+                                   offset=None if stack.offset is None else stack.offset[:])
+    finally:
+        for f in files:
+            f.close()
 
 
 def column_on_disk(workdir, values: np.ndarray | None) -> RowFile | None:
@@ -67,10 +80,10 @@ def test_a_stack_on_disk_fits_bit_for_bit_as_the_same_stack_in_memory(small_bloc
     """Guard 1.0: every trial and held-out run is solved on its rows (the blockwise QR)."""
     monkeypatch.setattr(fit_module, "NORMAL_CONDITION_LIMIT", guard)
     processing = comp.Processing(omega0=omega0)
-    stack = fit_module._stack(runs_of(runs, omega0), MODELS[model], processing)
-    in_memory = fit_module.fit_stack(stack, MODELS[model], processing)
+    stack = in_memory(runs_of(runs, omega0), model, processing, tmp_path)
+    from_memory = fit_module.fit_stack(stack, MODELS[model], processing)
     from_disk = fit_module.fit_stack(on_disk(stack, tmp_path), MODELS[model], processing)
-    assert summary(from_disk) == summary(in_memory)
+    assert summary(from_disk) == summary(from_memory)
 
 
 @pytest.mark.parametrize("omega0", ["given", "segment"])
@@ -94,12 +107,12 @@ def test_row_blocks_that_do_not_divide_the_rows_give_the_fit_of_whole_arrays(mon
     assert blocks.residual_rms_dph == pytest.approx(whole.residual_rms_dph, rel=1e-12)
 
 
-def test_the_covariance_is_the_block_sandwich_of_the_whole_design(monkeypatch) -> None:
+def test_the_covariance_is_the_block_sandwich_of_the_whole_design(monkeypatch, tmp_path) -> None:
     """Covariance blocks of one cutoff period from row 0 across run boundaries, the pass blocks
     (1000 rows) cutting through them: the sandwich of the whole normalized design."""
     monkeypatch.setattr(fit_module, "SUM_BLOCK", 1000)
     frames = runs_of(2, "given")
-    stack = fit_module._stack(frames, MODELS["3"], comp.Processing())
+    stack = in_memory(frames, "3", comp.Processing(), tmp_path)
     fitted = fit_module.fit_stack(stack, MODELS["3"], comp.Processing())
     x, y = np.asarray(stack.fixed), np.asarray(stack.target)
     norms = np.linalg.norm(x, axis=0)
@@ -120,7 +133,7 @@ def ill_conditioned_stack(rows: int, columns: int, seed: int, apart: float = 1e-
     x[:, 1] = x[:, 0] + apart * x[:, 1]
     offset = np.repeat(np.arange(3.0), -(-rows // 3))[:rows]
     y = x @ rng.normal(size=columns) + rng.normal(size=rows) + offset
-    return fit_module._Stack(x, None, np.arange(float(rows)), y, offset, 3, 50, (slice(0, rows),), (float(rows),))
+    return Stack(x, None, np.arange(float(rows)), y, offset, 3, 50, (slice(0, rows),), (float(rows),))
 
 
 def reference_lstsq(stack) -> tuple[np.ndarray, float, float]:

@@ -8,7 +8,8 @@ import pytest
 
 import compensation as comp
 from compensation.evaluate import evaluate_run
-from compensation.streamed_apply import FrameBlocks, apply_streamed
+from compensation.streamed_apply import apply_streamed
+from compensation.streamed_inputs import FrameBlocks
 from compensation.synthetic import model4_run
 
 METRICS = ("drift_pp_dph", "bias_stability_100s_dph", "arw_dpsh", "bias_instability_dph", "duration_s")

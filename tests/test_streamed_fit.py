@@ -1,7 +1,6 @@
-"""The fit of runs read block by block (compensation.streamed_fit) against the in-memory fit: the
-same stack row for row, the same coefficients, whatever the blocks."""
+"""The fit's stack built block by block (compensation.stack) against the stack of whole frames: the
+same rows bit for bit, so the same fit whatever the blocks, and a CSV fitted from disk as loaded."""
 
-import sys
 import tempfile
 from pathlib import Path
 
@@ -10,12 +9,11 @@ import pytest
 
 import compensation as comp
 from compensation.csv_blocks import CsvBlocks
+from compensation.inputs import model_inputs, segments, valid_rows
 from compensation.models import MODELS
-from compensation.streamed_apply import FrameBlocks
-from compensation.streamed_fit import fit_blocks, stacked
+from compensation.stack import stack_rows, stacked, warm_column
+from compensation.streamed_inputs import FrameBlocks
 from tests.test_streamed_apply import run_with_everything
-
-fit_module = sys.modules["compensation.fit"]   # the package's `fit` is the function
 
 
 @pytest.fixture(scope="module")
@@ -27,17 +25,25 @@ def runs():
 @pytest.mark.parametrize("model", ["1", "3", "4"])
 def test_the_stack_built_block_by_block_is_the_in_memory_stack(runs, model, omega0) -> None:
     processing = comp.Processing(omega0=omega0)
-    ref = fit_module._stack(runs, MODELS[model], processing)
+    spec = MODELS[model]
+    whole = [stack_rows(spec, processing, model_inputs(f, processing), f, valid_rows(f), warm_column(spec))
+             for f in runs]   # each whole frame's rows, its inputs filtered in one piece
     with tempfile.TemporaryDirectory() as tmp:
-        got, files = stacked([FrameBlocks(f, rows=7777) for f in runs], MODELS[model], processing, Path(tmp))
+        got, files = stacked([FrameBlocks(f, rows=7777) for f in runs], spec, processing, Path(tmp))
         try:
-            for name in ("fixed", "uptime_s", "target"):
-                assert np.array_equal(getattr(got, name)[:], getattr(ref, name)[:]), name
-            assert (got.offset is None) == (ref.offset is None)
-            if got.offset is not None:
-                assert np.array_equal(got.offset[:], ref.offset[:])
-            assert (got.offsets, got.block_rows, got.run_rows, got.run_spans_s) == \
-                (ref.offsets, ref.block_rows, ref.run_rows, ref.run_spans_s)
+            for i, name in enumerate(("fixed", "target", "uptime_s")):
+                assert np.array_equal(getattr(got, name)[:], np.concatenate([w[i] for w in whole])), name
+            if omega0 == "segment":   # (run, segment) numbered as they first appear
+                keys = [(run, s) for run, f in enumerate(runs) for s in segments(f)[valid_rows(f)]]
+                number = {k: i for i, k in enumerate(dict.fromkeys(keys))}
+                assert np.array_equal(got.offset[:], [number[k] for k in keys])
+                assert got.offsets == len(number) == 12
+            else:
+                assert got.offset is None and got.offsets == 0
+            ends = np.cumsum([0] + [int(valid_rows(f).sum()) for f in runs])
+            assert got.run_rows == tuple(slice(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True))
+            assert got.run_spans_s == tuple(float(np.ptp(f["time_s"])) for f in runs)
+            assert got.block_rows == 1800   # the 1800 s cutoff period at 1 s
         finally:
             for f in files:
                 f.close()
@@ -54,16 +60,16 @@ def _same_fit(a: comp.Fit, b: comp.Fit) -> None:
 
 @pytest.mark.parametrize("omega0", ["given", "segment"])
 @pytest.mark.parametrize("model", ["3", "4"])
-def test_a_fit_of_runs_read_block_by_block_is_the_in_memory_fit(runs, model, omega0) -> None:
+def test_the_fit_does_not_depend_on_the_blocks_the_runs_are_read_in(runs, model, omega0) -> None:
     processing = comp.Processing(omega0=omega0)
-    _same_fit(fit_blocks([FrameBlocks(f, rows=7777) for f in runs], model, processing),
+    _same_fit(comp.fit([FrameBlocks(f, rows=7777) for f in runs], model, processing),
               comp.fit(runs, model, processing))
 
 
 def test_a_csv_fitted_from_disk_is_the_loaded_csv_fitted(tmp_path) -> None:
     path = tmp_path / "run.csv"
     run_with_everything(4).to_csv(path, index=False)
-    _same_fit(fit_blocks([CsvBlocks(path, rows=5000)], "4"), comp.fit(comp.load_csv(path), "4"))
+    _same_fit(comp.fit([CsvBlocks(path, rows=5000)], "4"), comp.fit(comp.load_csv(path), "4"))
 
 
 def test_non_finite_model_inputs_are_refused_with_their_count(runs) -> None:
@@ -71,6 +77,6 @@ def test_non_finite_model_inputs_are_refused_with_their_count(runs) -> None:
     frame.attrs = runs[0].attrs
     frame.loc[10000:10004, "t1_c"] = 1e150   # model (1)'s T^3 of its low-pass overflows
     with pytest.raises(ValueError, match=r"^\d+ valid rows have non-finite model inputs"):
-        fit_blocks([FrameBlocks(frame, rows=7777)], "1")
+        comp.fit([FrameBlocks(frame, rows=7777)], "1")
     with pytest.raises(ValueError, match="no temperature column housing_c"):
-        fit_blocks([FrameBlocks(frame.drop(columns="housing_c"))], "4")
+        comp.fit([FrameBlocks(frame.drop(columns="housing_c"))], "4")

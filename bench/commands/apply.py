@@ -97,7 +97,7 @@ def open_source(path: Path, args: argparse.Namespace, mapping: dict):
     """A CSV streams from disk; a recording is loaded (its frame), then streamed from memory."""
     from compensation import load
     from compensation.csv_blocks import CsvBlocks
-    from compensation.streamed_apply import FrameBlocks
+    from compensation.streamed_inputs import FrameBlocks
     if path.suffix.lower() == ".csv" and path.is_file():
         return CsvBlocks(path, column_map=mapping, rows=CSV_BLOCK_ROWS)
     return FrameBlocks(load(path, rate_hz=args.rate_hz, column_map=mapping))
