@@ -49,6 +49,7 @@ MIN_EXPOSURE = 0.5        # a bin needs samples over at least half its length
 MIN_CUT_POWER_ON_S = 1800.0
 GAP_FACTOR = 1.5          # a time step above 1.5 nominal steps is a gap
 _FLUSH_SAMPLES = 1 << 21  # gyro samples buffered before binning (8 MiB of int32 counts)
+_CHUNK_ROWS = 4096        # message rows buffered as tuples before they become one float64 chunk
 
 
 class LoadError(ValueError):
@@ -387,6 +388,39 @@ class _Binner:
         self._parts, self._heads, self._buffered = [], [], 0
 
 
+class _Rows:
+    """One topic's messages as rows of numbers, bench time first, kept in float64 chunks: a long
+    run's hundreds of thousands of readings cost 8 B a number here, whereas as tuples they cost
+    ~200 B a row and left the heap fragmented once freed."""
+
+    def __init__(self, width: int):
+        self.width = width
+        self._chunks: list[np.ndarray] = []
+        self._pending: list[tuple] = []   # the rows not yet in a chunk
+
+    def append(self, row: tuple) -> None:
+        self._pending.append(row)
+        if len(self._pending) == _CHUNK_ROWS:
+            self._chunks.append(self._pending_chunk())
+
+    def _pending_chunk(self) -> np.ndarray:
+        chunk = np.array(self._pending, dtype=np.float64).reshape(-1, self.width)
+        self._pending = []
+        return chunk
+
+    def __len__(self) -> int:
+        return sum(map(len, self._chunks)) + len(self._pending)
+
+    def sort(self) -> np.ndarray:
+        """Sort the rows in place and return them, shape (rows, width), in the order sorted() gives
+        their tuples: by bench time, ties by the next number and so on (lexsort's last key is its
+        first; both sorts are stable and take -0.0 for 0.0, so they agree on every row without NaN)."""
+        rows = np.concatenate([*self._chunks, self._pending_chunk()])
+        rows = rows[np.lexsort(rows.T[::-1])]
+        self._chunks = [rows]
+        return rows
+
+
 class _Timeline:
     """What one recording file holds. Each file is a timeline of its own: segments, holds and moves
     open at its end (a kill) end there, and its samples, temperatures and table states are matched
@@ -396,10 +430,10 @@ class _Timeline:
     def __init__(self, bin_s: float):
         self.bin_s = bin_s
         self.epochs: list[_Binner] = []
-        self.temperatures: list[tuple[float, float, float, float]] = []
-        self.table: list[tuple[float, float, float, float, float]] = []
-        self.events: list[tuple[float, str, str]] = []
-        self.chamber: list[tuple[float, float]] = []   # bench time s, air degC
+        self.temperatures = _Rows(4)   # bench time s, T1, T2, housing degC
+        self.table = _Rows(5)          # bench time s, outer, inner deg, outer, inner rate deg/s
+        self.events: list[tuple[float, str, str]] = []   # a few a segment: kept as tuples
+        self.chamber = _Rows(2)        # bench time s, air degC
         self.logger: list[tuple[float, dict]] = []     # bench time s, {channel: degC or None}
 
     def take_block(self, block: SampleBlock) -> None:
@@ -536,7 +570,7 @@ def load_mcap(files: list[Path], *, rate_hz: float = 1.0, name: str = "") -> pd.
                         "pulse_weight_arcsec") from e
     site = _site(rec, files[0])
     cut = _cut_power_ons(rec, files)
-    parts, labels, table_before = [], {}, []
+    parts, labels, table_before = [], {}, None
     for tl in rec.timelines:
         if tl.epochs:
             parts.append(_timeline_frame(tl, weight_arcsec, site, tl.table or table_before, labels, cut))
@@ -570,7 +604,7 @@ def _cut_power_ons(rec: _Recording, files: list[Path]) -> set[int]:
 
 
 def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, float] | None,
-                    table: list, labels: dict[int, str], cut: set[int]) -> pd.DataFrame:
+                    table: _Rows | None, labels: dict[int, str], cut: set[int]) -> pd.DataFrame:
     """One file's rows; its segments are numbered on from those in `labels`, which it extends."""
     epochs = [_epoch_frame(e, weight_arcsec).assign(cut=id(e) in cut) for e in tl.epochs]
     frame = pd.concat(epochs, ignore_index=True)
@@ -614,7 +648,7 @@ def _chamber_profile(rec: _Recording) -> ChamberProfile:
             continue
         ref = next((t for t in rec.timelines[i:] if t.epochs), None) or \
             next(t for t in reversed(rec.timelines[:i]) if t.epochs)
-        c = np.array(sorted(tl.chamber), dtype=np.float64)
+        c = tl.chamber.sort()
         starts = np.array([e.block_t[0] for e in ref.epochs])           # bench s
         offsets = np.array([_uptime_offset(e) for e in ref.epochs])      # bench s at uptime 0
         epoch = np.maximum(np.searchsorted(starts, c[:, 0], side="right") - 1, 0)
@@ -646,9 +680,9 @@ def _epoch_frame(epoch: _Binner, weight_arcsec: float) -> pd.DataFrame:
     return pd.DataFrame({"time_s": uptime, "rate_dph": rate, "bench_t": bench_t})
 
 
-def _add_temperatures(frame: pd.DataFrame, bench_t: np.ndarray, temps: list) -> None:
+def _add_temperatures(frame: pd.DataFrame, bench_t: np.ndarray, temps: _Rows) -> None:
     """Sensor readings interpolated at each bin (NaN where the file has none around it)."""
-    tt = np.array(sorted(temps), dtype=np.float64).reshape(-1, 4)
+    tt = temps.sort()
     for i, column in enumerate(("t1_c", "t2_c", "housing_c"), start=1):
         frame[column] = (np.interp(bench_t, tt[:, 0], tt[:, i], left=np.nan, right=np.nan) if len(tt)
                          else np.full(len(bench_t), np.nan))
@@ -669,20 +703,20 @@ def _add_logger(frame: pd.DataFrame, bench_t: np.ndarray, readings: list) -> Non
                                            else np.full(len(bench_t), np.nan))
 
 
-def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, table: list, site: tuple[float, float]) -> None:
-    tb = np.array(sorted(table))
+def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, table: _Rows, site: tuple[float, float]) -> None:
+    tb = table.sort()
     i = np.clip(np.searchsorted(tb[:, 0], bench_t, side="right") - 1, 0, len(tb) - 1)
     frame["outer_deg"], frame["inner_deg"] = tb[i, 1], tb[i, 2]   # read-back, for Omega_0's budget
     frame["outer_rate_dps"] = tb[i, 3]   # read-back, held: a rate plateau's input (scale factor)
     frame["omega0_dph"] = earth.earth_rate_projection(tb[i, 1], tb[i, 2], *site)
 
 
-def _table_moving(bench_t: np.ndarray, table: list, bin_s: float) -> np.ndarray:
+def _table_moving(bench_t: np.ndarray, table: _Rows, bin_s: float) -> np.ndarray:
     """Bins whose span, widened by the settle margin, meets a table read-back showing motion
     (a read-back holds until the next one)."""
     if not table:
         return np.zeros(len(bench_t), dtype=bool)
-    tb = np.array(sorted(table))
+    tb = table.sort()
     moving = np.maximum(np.abs(tb[:, 3]), np.abs(tb[:, 4])) > TABLE_MOVING_DPS
     seen = np.concatenate(([0], np.cumsum(moving)))        # moving read-backs before index i
     reach = 0.5 * bin_s + MOVE_MARGIN_S

@@ -77,6 +77,15 @@ def test_omega0_follows_table_angles_site_latitude_and_tilt(tmp_path, truth) -> 
     assert frame.loc[late, "omega0_dph"].iloc[5] == pytest.approx(earth.earth_rate_projection(90, 0, LAT, TILT))
 
 
+def test_table_read_backs_of_one_time_stamp_are_ordered_by_their_values(tmp_path, truth) -> None:
+    # the load sorts each topic's messages as tuples (bench time, then the values): of two read-backs
+    # stamped alike the greater angle is the later one, held from there on, whatever the arrival order
+    record(tmp_path / "recording.mcap", truth,
+           table=[(0.0, 0.0, 0.0, 0.0, 0.0), (1800.0, 90.0, 0.0, 0.0, 0.0), (1800.0, 0.0, 0.0, 0.0, 0.0)])
+    frame = comp.load(tmp_path)
+    assert frame.loc[frame["time_s"] > 1800.0, "outer_deg"].eq(90.0).all()
+
+
 def test_segments_come_from_segment_events(tmp_path, truth) -> None:
     record(tmp_path / "recording.mcap", truth, events=[
         (100.0, "segment_start", "N"), (1000.0, "segment_end", "N"),
