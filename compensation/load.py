@@ -606,10 +606,11 @@ def _cut_power_ons(rec: _Recording, files: list[Path]) -> set[int]:
 def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, float] | None,
                     table: _Rows | None, labels: dict[int, str], cut: set[int]) -> pd.DataFrame:
     """One file's rows; its segments are numbered on from those in `labels`, which it extends."""
-    epochs = [_epoch_frame(e, weight_arcsec).assign(cut=id(e) in cut) for e in tl.epochs]
-    frame = pd.concat(epochs, ignore_index=True)
-    left_out = frame.pop("cut").to_numpy(dtype=bool)
-    bench_t = frame.pop("bench_t").to_numpy()
+    epochs = [_epoch_columns(e, weight_arcsec) for e in tl.epochs]
+    time_s, rate, bench_t = (np.concatenate(column) for column in zip(*epochs, strict=True))
+    left_out = np.concatenate([np.full(len(c[0]), id(e) in cut) for c, e in zip(epochs, tl.epochs, strict=True)])
+    del epochs   # each period's arrays, copied into the joined ones
+    frame = pd.DataFrame({"time_s": time_s, "rate_dph": rate}, copy=False)
     _add_temperatures(frame, bench_t, tl.temperatures)
     _add_logger(frame, bench_t, tl.logger)
     if site is not None and table:
@@ -622,8 +623,8 @@ def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, floa
     held = _in_intervals(bench_t, _intervals(tl.events, ("hold", "pause"), ("resume",)))
     frame["segment"] = _segments(bench_t, tl.events, labels)
     frame["held"] = held   # a hold or pause: not valid whether the table stands or turns
-    frame["valid"] = (~moving & ~held & ~left_out
-                      & np.isfinite(frame[list(REQUIRED_COLUMNS)]).all(axis=1).to_numpy())
+    finite = np.logical_and.reduce([np.isfinite(frame[c].to_numpy()) for c in REQUIRED_COLUMNS])
+    frame["valid"] = ~moving & ~held & ~left_out & finite
     return frame
 
 
@@ -665,7 +666,8 @@ def _uptime_offset(epoch: _Binner) -> float:
     return float(np.nanmedian(np.asarray(epoch.block_t) - np.asarray(epoch.block_uptime)))
 
 
-def _epoch_frame(epoch: _Binner, weight_arcsec: float) -> pd.DataFrame:
+def _epoch_columns(epoch: _Binner, weight_arcsec: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """time_s, rate_dph and bench time (s) of the power-on period's bins with enough exposure."""
     epoch.flush()
     keep = np.flatnonzero(epoch.exposure_s >= MIN_EXPOSURE * epoch.bin_s)
     uptime = (keep + 0.5) * epoch.bin_s              # bin centre, s since switch-on
@@ -677,7 +679,7 @@ def _epoch_frame(epoch: _Binner, weight_arcsec: float) -> pd.DataFrame:
                         left=np.nan, right=np.nan)
     # bins before the first block's sample or after the last: extrapolate with the same offset
     bench_t = np.where(np.isfinite(bench_t), bench_t, uptime + _uptime_offset(epoch))
-    return pd.DataFrame({"time_s": uptime, "rate_dph": rate, "bench_t": bench_t})
+    return uptime, rate, bench_t
 
 
 def _add_temperatures(frame: pd.DataFrame, bench_t: np.ndarray, temps: _Rows) -> None:
