@@ -706,11 +706,14 @@ def _add_logger(frame: pd.DataFrame, bench_t: np.ndarray, readings: list) -> Non
 
 
 def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, table: _Rows, site: tuple[float, float]) -> None:
+    """Each bin's table read-back (held until the next) and the Earth rate it sees, worked out once
+    per read-back and picked per bin: elementwise, so the same numbers, and a run polled less often
+    than it is binned (the 684 h benchmark unit: every 10 s) makes a fraction of the temporaries."""
     tb = table.sort()
     i = np.clip(np.searchsorted(tb[:, 0], bench_t, side="right") - 1, 0, len(tb) - 1)
     frame["outer_deg"], frame["inner_deg"] = tb[i, 1], tb[i, 2]   # read-back, for Omega_0's budget
     frame["outer_rate_dps"] = tb[i, 3]   # read-back, held: a rate plateau's input (scale factor)
-    frame["omega0_dph"] = earth.earth_rate_projection(tb[i, 1], tb[i, 2], *site)
+    frame["omega0_dph"] = earth.earth_rate_projection(tb[:, 1], tb[:, 2], *site)[i]
 
 
 def _table_moving(bench_t: np.ndarray, table: _Rows, bin_s: float) -> np.ndarray:
