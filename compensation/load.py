@@ -380,12 +380,18 @@ class _Binner:
         size = int(k.max()) + 1
         if size > len(self.pulses):
             grow = max(size, 2 * len(self.pulses))
-            self.pulses = np.concatenate([self.pulses, np.zeros(grow - len(self.pulses))])
-            self.exposure_s = np.concatenate([self.exposure_s, np.zeros(grow - len(self.exposure_s))])
+            self.pulses, self.exposure_s = _grown(self.pulses, grow), _grown(self.exposure_s, grow)
         lo = int(k.min())
         self.pulses[lo:size] += np.bincount(k - lo, weights=sums)
         self.exposure_s[lo:size] += np.bincount(k - lo, weights=exposure)
         self._parts, self._heads, self._buffered = [], [], 0
+
+
+def _grown(sums: np.ndarray, size: int) -> np.ndarray:
+    """`sums` followed by zeros up to `size`: one new array (concatenating with zeros made two)."""
+    grown = np.zeros(size)
+    grown[:len(sums)] = sums
+    return grown
 
 
 class _Rows:
