@@ -49,6 +49,7 @@ MIN_EXPOSURE = 0.5        # a bin needs samples over at least half its length
 MIN_CUT_POWER_ON_S = 1800.0
 GAP_FACTOR = 1.5          # a time step above 1.5 nominal steps is a gap
 _FLUSH_SAMPLES = 1 << 21  # gyro samples buffered before binning (8 MiB of int32 counts)
+_CHUNK_ROWS = 4096        # message rows buffered as tuples before they become one float64 chunk
 
 
 class LoadError(ValueError):
@@ -379,12 +380,51 @@ class _Binner:
         size = int(k.max()) + 1
         if size > len(self.pulses):
             grow = max(size, 2 * len(self.pulses))
-            self.pulses = np.concatenate([self.pulses, np.zeros(grow - len(self.pulses))])
-            self.exposure_s = np.concatenate([self.exposure_s, np.zeros(grow - len(self.exposure_s))])
+            self.pulses, self.exposure_s = _grown(self.pulses, grow), _grown(self.exposure_s, grow)
         lo = int(k.min())
         self.pulses[lo:size] += np.bincount(k - lo, weights=sums)
         self.exposure_s[lo:size] += np.bincount(k - lo, weights=exposure)
         self._parts, self._heads, self._buffered = [], [], 0
+
+
+def _grown(sums: np.ndarray, size: int) -> np.ndarray:
+    """`sums` followed by zeros up to `size`: one new array (concatenating with zeros made two)."""
+    grown = np.zeros(size)
+    grown[:len(sums)] = sums
+    return grown
+
+
+class _Rows:
+    """One topic's messages as rows of numbers, bench time first, kept in float64 chunks: a long
+    run's hundreds of thousands of readings cost 8 B a number here, whereas as tuples they cost
+    ~200 B a row and left the heap fragmented once freed."""
+
+    def __init__(self, width: int):
+        self.width = width
+        self._chunks: list[np.ndarray] = []
+        self._pending: list[tuple] = []   # the rows not yet in a chunk
+
+    def append(self, row: tuple) -> None:
+        self._pending.append(row)
+        if len(self._pending) == _CHUNK_ROWS:
+            self._chunks.append(self._pending_chunk())
+
+    def _pending_chunk(self) -> np.ndarray:
+        chunk = np.array(self._pending, dtype=np.float64).reshape(-1, self.width)
+        self._pending = []
+        return chunk
+
+    def __len__(self) -> int:
+        return sum(map(len, self._chunks)) + len(self._pending)
+
+    def sort(self) -> np.ndarray:
+        """Sort the rows in place and return them, shape (rows, width), in the order sorted() gives
+        their tuples: by bench time, ties by the next number and so on (lexsort's last key is its
+        first; both sorts are stable and take -0.0 for 0.0, so they agree on every row without NaN)."""
+        rows = np.concatenate([*self._chunks, self._pending_chunk()])
+        rows = rows[np.lexsort(rows.T[::-1])]
+        self._chunks = [rows]
+        return rows
 
 
 class _Timeline:
@@ -396,10 +436,10 @@ class _Timeline:
     def __init__(self, bin_s: float):
         self.bin_s = bin_s
         self.epochs: list[_Binner] = []
-        self.temperatures: list[tuple[float, float, float, float]] = []
-        self.table: list[tuple[float, float, float, float, float]] = []
-        self.events: list[tuple[float, str, str]] = []
-        self.chamber: list[tuple[float, float]] = []   # bench time s, air degC
+        self.temperatures = _Rows(4)   # bench time s, T1, T2, housing degC
+        self.table = _Rows(5)          # bench time s, outer, inner deg, outer, inner rate deg/s
+        self.events: list[tuple[float, str, str]] = []   # a few a segment: kept as tuples
+        self.chamber = _Rows(2)        # bench time s, air degC
         self.logger: list[tuple[float, dict]] = []     # bench time s, {channel: degC or None}
 
     def take_block(self, block: SampleBlock) -> None:
@@ -536,7 +576,7 @@ def load_mcap(files: list[Path], *, rate_hz: float = 1.0, name: str = "") -> pd.
                         "pulse_weight_arcsec") from e
     site = _site(rec, files[0])
     cut = _cut_power_ons(rec, files)
-    parts, labels, table_before = [], {}, []
+    parts, labels, table_before = [], {}, None
     for tl in rec.timelines:
         if tl.epochs:
             parts.append(_timeline_frame(tl, weight_arcsec, site, tl.table or table_before, labels, cut))
@@ -570,12 +610,13 @@ def _cut_power_ons(rec: _Recording, files: list[Path]) -> set[int]:
 
 
 def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, float] | None,
-                    table: list, labels: dict[int, str], cut: set[int]) -> pd.DataFrame:
+                    table: _Rows | None, labels: dict[int, str], cut: set[int]) -> pd.DataFrame:
     """One file's rows; its segments are numbered on from those in `labels`, which it extends."""
-    epochs = [_epoch_frame(e, weight_arcsec).assign(cut=id(e) in cut) for e in tl.epochs]
-    frame = pd.concat(epochs, ignore_index=True)
-    left_out = frame.pop("cut").to_numpy(dtype=bool)
-    bench_t = frame.pop("bench_t").to_numpy()
+    epochs = [_epoch_columns(e, weight_arcsec) for e in tl.epochs]
+    time_s, rate, bench_t = (np.concatenate(column) for column in zip(*epochs, strict=True))
+    left_out = np.concatenate([np.full(len(c[0]), id(e) in cut) for c, e in zip(epochs, tl.epochs, strict=True)])
+    del epochs   # each period's arrays, copied into the joined ones
+    frame = pd.DataFrame({"time_s": time_s, "rate_dph": rate}, copy=False)
     _add_temperatures(frame, bench_t, tl.temperatures)
     _add_logger(frame, bench_t, tl.logger)
     if site is not None and table:
@@ -588,8 +629,8 @@ def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, floa
     held = _in_intervals(bench_t, _intervals(tl.events, ("hold", "pause"), ("resume",)))
     frame["segment"] = _segments(bench_t, tl.events, labels)
     frame["held"] = held   # a hold or pause: not valid whether the table stands or turns
-    frame["valid"] = (~moving & ~held & ~left_out
-                      & np.isfinite(frame[list(REQUIRED_COLUMNS)]).all(axis=1).to_numpy())
+    finite = np.logical_and.reduce([np.isfinite(frame[c].to_numpy()) for c in REQUIRED_COLUMNS])
+    frame["valid"] = ~moving & ~held & ~left_out & finite
     return frame
 
 
@@ -614,7 +655,7 @@ def _chamber_profile(rec: _Recording) -> ChamberProfile:
             continue
         ref = next((t for t in rec.timelines[i:] if t.epochs), None) or \
             next(t for t in reversed(rec.timelines[:i]) if t.epochs)
-        c = np.array(sorted(tl.chamber), dtype=np.float64)
+        c = tl.chamber.sort()
         starts = np.array([e.block_t[0] for e in ref.epochs])           # bench s
         offsets = np.array([_uptime_offset(e) for e in ref.epochs])      # bench s at uptime 0
         epoch = np.maximum(np.searchsorted(starts, c[:, 0], side="right") - 1, 0)
@@ -631,7 +672,8 @@ def _uptime_offset(epoch: _Binner) -> float:
     return float(np.nanmedian(np.asarray(epoch.block_t) - np.asarray(epoch.block_uptime)))
 
 
-def _epoch_frame(epoch: _Binner, weight_arcsec: float) -> pd.DataFrame:
+def _epoch_columns(epoch: _Binner, weight_arcsec: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """time_s, rate_dph and bench time (s) of the power-on period's bins with enough exposure."""
     epoch.flush()
     keep = np.flatnonzero(epoch.exposure_s >= MIN_EXPOSURE * epoch.bin_s)
     uptime = (keep + 0.5) * epoch.bin_s              # bin centre, s since switch-on
@@ -643,12 +685,12 @@ def _epoch_frame(epoch: _Binner, weight_arcsec: float) -> pd.DataFrame:
                         left=np.nan, right=np.nan)
     # bins before the first block's sample or after the last: extrapolate with the same offset
     bench_t = np.where(np.isfinite(bench_t), bench_t, uptime + _uptime_offset(epoch))
-    return pd.DataFrame({"time_s": uptime, "rate_dph": rate, "bench_t": bench_t})
+    return uptime, rate, bench_t
 
 
-def _add_temperatures(frame: pd.DataFrame, bench_t: np.ndarray, temps: list) -> None:
+def _add_temperatures(frame: pd.DataFrame, bench_t: np.ndarray, temps: _Rows) -> None:
     """Sensor readings interpolated at each bin (NaN where the file has none around it)."""
-    tt = np.array(sorted(temps), dtype=np.float64).reshape(-1, 4)
+    tt = temps.sort()
     for i, column in enumerate(("t1_c", "t2_c", "housing_c"), start=1):
         frame[column] = (np.interp(bench_t, tt[:, 0], tt[:, i], left=np.nan, right=np.nan) if len(tt)
                          else np.full(len(bench_t), np.nan))
@@ -669,20 +711,23 @@ def _add_logger(frame: pd.DataFrame, bench_t: np.ndarray, readings: list) -> Non
                                            else np.full(len(bench_t), np.nan))
 
 
-def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, table: list, site: tuple[float, float]) -> None:
-    tb = np.array(sorted(table))
+def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, table: _Rows, site: tuple[float, float]) -> None:
+    """Each bin's table read-back (held until the next) and the Earth rate it sees, worked out once
+    per read-back and picked per bin: elementwise, so the same numbers, and a run polled less often
+    than it is binned (the 684 h benchmark unit: every 10 s) makes a fraction of the temporaries."""
+    tb = table.sort()
     i = np.clip(np.searchsorted(tb[:, 0], bench_t, side="right") - 1, 0, len(tb) - 1)
     frame["outer_deg"], frame["inner_deg"] = tb[i, 1], tb[i, 2]   # read-back, for Omega_0's budget
     frame["outer_rate_dps"] = tb[i, 3]   # read-back, held: a rate plateau's input (scale factor)
-    frame["omega0_dph"] = earth.earth_rate_projection(tb[i, 1], tb[i, 2], *site)
+    frame["omega0_dph"] = earth.earth_rate_projection(tb[:, 1], tb[:, 2], *site)[i]
 
 
-def _table_moving(bench_t: np.ndarray, table: list, bin_s: float) -> np.ndarray:
+def _table_moving(bench_t: np.ndarray, table: _Rows, bin_s: float) -> np.ndarray:
     """Bins whose span, widened by the settle margin, meets a table read-back showing motion
     (a read-back holds until the next one)."""
     if not table:
         return np.zeros(len(bench_t), dtype=bool)
-    tb = np.array(sorted(table))
+    tb = table.sort()
     moving = np.maximum(np.abs(tb[:, 3]), np.abs(tb[:, 4])) > TABLE_MOVING_DPS
     seen = np.concatenate(([0], np.cumsum(moving)))        # moving read-backs before index i
     reach = 0.5 * bin_s + MOVE_MARGIN_S
