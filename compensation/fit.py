@@ -499,12 +499,12 @@ def _best_warmup(stack: Stack, processing: Processing) -> tuple[Warmup, dict[str
     return Warmup(form, tau), rss_by_form, how
 
 
-def fit(runs: pd.DataFrame | list[pd.DataFrame | Iterable[pd.DataFrame]], model: str = "4",
+def fit(runs: pd.DataFrame | Iterable[pd.DataFrame] | list[pd.DataFrame | Iterable[pd.DataFrame]], model: str = "4",
         processing: Processing = Processing()) -> Fit:
-    """Fit model "1", "3" or "4" on one run or several runs stacked. A run is a frame, or re-iterable
+    """Fit model "1", "3" or "4" on one run or a list of runs stacked. A run is a frame, or re-iterable
     row blocks (compensation.csv_blocks.CsvBlocks: a CSV never loaded whole); either way its rows
     are stacked onto disk block by block (compensation.stack), so no run need be held for the fit."""
-    runs = [runs] if isinstance(runs, pd.DataFrame) else list(runs)
+    runs = list(runs) if isinstance(runs, list | tuple) else [runs]   # blocks iterate too: one run
     spec = MODELS[model]
     with tempfile.TemporaryDirectory(prefix="gyrobench-fit-") as tmp:
         stack, files = stacked([FrameBlocks(r) if isinstance(r, pd.DataFrame) else r for r in runs], spec,

@@ -417,12 +417,13 @@ class _Rows:
     def __len__(self) -> int:
         return sum(map(len, self._chunks)) + len(self._pending)
 
-    def sort(self) -> np.ndarray:
+    def sort(self, keys: int | None = None) -> np.ndarray:
         """Sort the rows in place and return them, shape (rows, width), in the order sorted() gives
         their tuples: by bench time, ties by the next number and so on (lexsort's last key is its
-        first; both sorts are stable and take -0.0 for 0.0, so they agree on every row without NaN)."""
+        first; both sorts are stable and take -0.0 for 0.0, so they agree on every row without NaN);
+        by the first `keys` numbers only, ties kept in arrival order, when given."""
         rows = np.concatenate([*self._chunks, self._pending_chunk()])
-        rows = rows[np.lexsort(rows.T[::-1])]
+        rows = rows[np.lexsort(rows.T[:keys][::-1])]
         self._chunks = [rows]
         return rows
 
@@ -440,7 +441,7 @@ class _Timeline:
         self.table = _Rows(5)          # bench time s, outer, inner deg, outer, inner rate deg/s
         self.events: list[tuple[float, str, str]] = []   # a few a segment: kept as tuples
         self.chamber = _Rows(2)        # bench time s, air degC
-        self.logger: list[tuple[float, dict]] = []     # bench time s, {channel: degC or None}
+        self.logger: dict[str, _Rows] = {}   # channel -> (bench time s, degC) of its good readings
 
     def take_block(self, block: SampleBlock) -> None:
         epoch = self.epochs[-1] if self.epochs else None
@@ -460,7 +461,10 @@ class _Timeline:
         elif topic == "/chamber/state":
             self.chamber.append((m["t"], m["air_c"]))
         elif topic == "/logger/temperatures":
-            self.logger.append((m["t"], m["temperature_c"]))
+            for name, value in m["temperature_c"].items():   # a broken sensor reads null
+                readings = self.logger.setdefault(name, _Rows(2))
+                if value is not None:
+                    readings.append((m["t"], value))
 
 
 class _Recording:
@@ -696,17 +700,14 @@ def _add_temperatures(frame: pd.DataFrame, bench_t: np.ndarray, temps: _Rows) ->
                          else np.full(len(bench_t), np.nan))
 
 
-def _add_logger(frame: pd.DataFrame, bench_t: np.ndarray, readings: list) -> None:
+def _add_logger(frame: pd.DataFrame, bench_t: np.ndarray, channels: dict[str, _Rows]) -> None:
     """Each logger channel as a column logger.<name>, interpolated at each bin; before its first and
     after its last reading in the file the nearest is held (the logger is polled with the chamber,
     through the whole recording, but its first poll may come a poll interval after the first gyro
     sample). A broken sensor's readings (null) are bridged from its good neighbours, and the run held
     while it was broken (bench.engine.holds.LoggerSensorBroken), so those rows are not valid."""
-    names = list(dict.fromkeys(name for _, values in readings for name in values))
-    readings = sorted(readings, key=lambda r: r[0])
-    for name in names:
-        known = [(t, values[name]) for t, values in readings if values.get(name) is not None]
-        tt = np.array(known, dtype=np.float64).reshape(-1, 2)
+    for name, readings in channels.items():   # in the order the channels first appear
+        tt = readings.sort(keys=1)   # by time only, as the readings came: a tie keeps its order
         frame[f"{LOGGER_PREFIX}{name}"] = (np.interp(bench_t, tt[:, 0], tt[:, 1]) if len(tt)
                                            else np.full(len(bench_t), np.nan))
 

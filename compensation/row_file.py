@@ -15,6 +15,10 @@ CHUNK_ROWS = 1 << 16   # rows per chunk a caller reads or writes at a time (512 
 _ROW = np.dtype(np.float64).itemsize
 
 
+class ScratchError(OSError):
+    """The temporary folder refused rows kept on disk (full, or over a file size limit)."""
+
+
 class RowFile:
     """A float64 column on disk; it slices like an array (rows [a, b)), so `phase_oadev` reads it."""
 
@@ -30,7 +34,11 @@ class RowFile:
         self.rows = max(self.rows, row + len(x))
         offset = row * _ROW
         while len(view):
-            done = os.pwrite(self._fd, view, offset)
+            try:
+                done = os.pwrite(self._fd, view, offset)
+            except OSError as e:
+                raise ScratchError(e.errno, f"{self.path.parent}: cannot write the rows kept on disk "
+                                            f"({e.strerror}); set TMPDIR to a folder with room") from e
             view, offset = view[done:], offset + done
 
     def append(self, x: np.ndarray) -> None:

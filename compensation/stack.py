@@ -73,7 +73,6 @@ def stack_rows(model: Model, processing: Processing, inputs: ModelInputs, frame:
     return rows, rate, inputs.uptime_s[mask]
 
 
-
 def stacked(runs: list[Iterable[pd.DataFrame]], model: Model, processing: Processing,
             workdir: Path) -> tuple[Stack, list[RowFile | RowsFile]]:
     """The fit's stack of `runs` on disk under `workdir`, and its files (the caller closes them)."""
@@ -86,6 +85,9 @@ def stacked(runs: list[Iterable[pd.DataFrame]], model: Model, processing: Proces
     run_rows, spans, steps, bad = [], [], [], 0
     try:
         for run, blocks in enumerate(runs):
+            if iter(blocks) is blocks:   # a generator would be used up by the survey, its rows never stacked
+                raise TypeError("a run given as row blocks must be re-iterable (CsvBlocks, FrameBlocks), "
+                                "not a one-shot iterator")
             shape = survey(blocks, processing)
             first = len(target)
             with warnings.catch_warnings():

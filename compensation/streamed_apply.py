@@ -26,7 +26,7 @@ from compensation.fit import Fit
 from compensation.inputs import Processing, segments, valid_rows
 from compensation.load import LoadWarning
 from compensation.row_file import RowFile
-from compensation.streamed_inputs import BLOCK_ROWS, FilteredInputs, RunShape, column, survey
+from compensation.streamed_inputs import BLOCK_ROWS, FilteredInputs, RunShape, column, nominal_step, survey
 from compensation.streamed_lowpass import StreamedLowPass
 from compensation.streamed_window import StreamedWindow
 
@@ -39,6 +39,7 @@ def apply_streamed(fit: Fit, blocks: Iterable[pd.DataFrame], write: Callable[[pd
     with tempfile.TemporaryDirectory(prefix="gyrobench-apply-") as tmp:
         workdir = Path(tmp)
         shape = survey(blocks, processing)
+        nominal_step(shape.valid_dt_s)   # the residuals' filters need it: refused before a row is written
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", LoadWarning)   # the survey said them once
             bias_tc = RowFile(workdir, "bias_tc-")

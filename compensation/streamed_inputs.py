@@ -1,8 +1,8 @@
 """What every streamed pass over a run needs first, read block by block: its shape (rows, nominal
 time steps, time span, segment names) and its model inputs' low-passes, kept on disk.
 
-Shared by `bench apply` (compensation.streamed_apply) and the fit of runs too long to hold
-(compensation.streamed_fit): both must see the same inputs as the in-memory `model_inputs`.
+Shared by `bench apply` (compensation.streamed_apply) and the fit's stack (compensation.stack):
+both must see the same inputs as the in-memory `model_inputs`.
 """
 
 from collections.abc import Iterable, Iterator
@@ -38,7 +38,7 @@ class FrameBlocks:
 class RunShape:
     rows: int
     dt_s: float          # nominal step of all rows (the temperatures' filters)
-    valid_dt_s: float    # nominal step of the valid rows (the residuals' filters)
+    valid_dt_s: float    # nominal step of the valid rows (the residuals' filters); NaN under two of them
     span_s: float        # time span of all rows (ptp of time_s)
     labels: dict         # segment number -> name
 
@@ -57,15 +57,16 @@ def survey(blocks: Iterable[pd.DataFrame], processing: Processing) -> RunShape:
         time_s = column(block, "time_s")
         every.add(time_s)
         valid.add(time_s[valid_rows(block)])
-        if len(time_s):
-            first_s, last_s = min(first_s, float(time_s.min())), max(last_s, float(time_s.max()))
+        if np.isfinite(time_s).any():
+            first_s, last_s = min(first_s, float(np.nanmin(time_s))), max(last_s, float(np.nanmax(time_s)))
         labels = block.attrs.get("segment_labels", labels)
-    return RunShape(every.rows, _nominal(every), _nominal(valid), last_s - first_s, labels)
+    return RunShape(every.rows, nominal_step(every.median(positive_only=True)), valid.median(positive_only=True),
+                    last_s - first_s, labels)
 
 
-def _nominal(steps: TimeSteps) -> float:
-    """The nominal sample interval, s (compensation.filters.sample_interval over the whole column)."""
-    dt_s = steps.median(positive_only=True)
+def nominal_step(dt_s: float) -> float:
+    """A nominal sample interval, s (compensation.filters.sample_interval's median of the steps), or
+    why there is none."""
     if not np.isfinite(dt_s):
         raise ValueError("need at least two increasing time stamps to know the sample interval")
     return dt_s
@@ -81,10 +82,15 @@ class FilteredInputs:
                    "temperature": lambda b: column(b, processing.model1_sensor),
                    "housing": lambda b: column(b, processing.housing_sensor)}
         filters = {key: StreamedLowPass(processing.lowpass, dt_s, workdir) for key in signals}
-        for block in blocks:
-            time_s = column(block, "time_s")
-            for key, values in signals.items():
-                filters[key].feed(time_s, values(block))
+        try:
+            for block in blocks:
+                time_s = column(block, "time_s")
+                for key, values in signals.items():
+                    filters[key].feed(time_s, values(block))
+        except BaseException:   # a bad cell or Ctrl-C in this pass: no file left open behind it
+            for f in filters.values():
+                f.close()
+            raise
         self._signals: dict[str, FilteredSignal] = {key: f.finish() for key, f in filters.items()}
 
     def of(self, block: pd.DataFrame, start: int) -> ModelInputs:

@@ -2,6 +2,9 @@
 
 import argparse
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -201,3 +204,20 @@ def test_an_interrupted_apply_leaves_no_half_file(calibration, csvs, tmp_path, m
     with pytest.raises(KeyboardInterrupt):
         args.func(args)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fit_with_the_temporary_folder_full_exits_6_naming_it_and_tmpdir(csvs, tmp_path) -> None:
+    """The fit keeps its stacked rows in TMPDIR: a folder that refuses them (here a 128 KiB file size
+    limit, as a full disk refuses a write) is named in one error line, not a crash."""
+    script = ("import resource, signal, sys\n"
+              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+              "resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 17, 1 << 17))\n"
+              "from bench.cli import main\n"
+              f"sys.exit(main(['fit', {str(csvs[0])!r}, '--model', '3', '--out', {str(tmp_path / 'c.json')!r}]))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          env={**os.environ, "TMPDIR": str(tmp_path)}, timeout=120)
+    assert done.returncode == 6, done.stderr
+    assert "error: " in done.stderr and "cannot write the rows kept on disk" in done.stderr
+    assert "set TMPDIR to a folder with room" in done.stderr and "software error" not in done.stderr
+    assert not (tmp_path / "c.json").exists()
+    assert [p.name for p in tmp_path.iterdir()] == []   # the fit's temporary folder went with the error

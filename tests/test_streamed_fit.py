@@ -80,3 +80,19 @@ def test_non_finite_model_inputs_are_refused_with_their_count(runs) -> None:
         comp.fit([FrameBlocks(frame, rows=7777)], "1")
     with pytest.raises(ValueError, match="no temperature column housing_c"):
         comp.fit([FrameBlocks(frame.drop(columns="housing_c"))], "4")
+
+
+def test_a_run_with_no_valid_rows_beside_others_adds_nothing_and_alone_is_refused(runs) -> None:
+    empty = runs[1].assign(valid=False)
+    empty.attrs = runs[1].attrs
+    _same_fit(comp.fit([runs[0], empty], "3"), comp.fit([runs[0]], "3"))
+    with pytest.raises(ValueError, match=r"only 0 valid samples: too few to fit model \(3\)"):
+        comp.fit([empty], "3")
+
+
+def test_a_csv_read_in_blocks_given_alone_is_one_run_and_a_one_shot_iterator_is_refused(tmp_path) -> None:
+    path = tmp_path / "run.csv"
+    run_with_everything(5).to_csv(path, index=False)
+    _same_fit(comp.fit(CsvBlocks(path, rows=5000), "3"), comp.fit([CsvBlocks(path)], "3"))
+    with pytest.raises(TypeError, match="must be re-iterable"):
+        comp.fit([iter(CsvBlocks(path, rows=5000))], "3")

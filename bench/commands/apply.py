@@ -107,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
     import dataclasses
 
     import compensation as comp
+    from compensation.row_file import ScratchError
     from compensation.streamed_apply import apply_streamed
 
     try:
@@ -140,6 +141,10 @@ def run(args: argparse.Namespace) -> int:
         out.discard()
         print(f"error: {failure}", file=sys.stderr)
         return ExitCode.BAD_INPUT
+    except ScratchError as failure:
+        out.discard()
+        print(f"error: {failure}", file=sys.stderr)
+        return ExitCode.ERROR
     except OSError as failure:
         out.discard()
         print(f"error: cannot write {args.out}: {failure}", file=sys.stderr)

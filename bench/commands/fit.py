@@ -106,6 +106,7 @@ def load_inputs(paths: list[Path], args: argparse.Namespace) -> list:
 
 def run(args: argparse.Namespace) -> int:
     import compensation as comp
+    from compensation.row_file import ScratchError
     from reports.unit_types import UnitTypeError
     from reports.validation import validated_drifts
     sensors = {} if args.sensors is None else {"model1_sensor": args.sensors[0], "dt_pair": args.sensors[:2],
@@ -127,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
     except (comp.LoadError, ValueError, KeyError) as failure:
         print(f"error: {failure}", file=sys.stderr)
         return ExitCode.BAD_INPUT
+    except ScratchError as failure:
+        print(f"error: {failure}", file=sys.stderr)
+        return ExitCode.ERROR
     print(processing.lowpass.describe())
     print_comparison(results)
     # Choose without looking at the held-back runs, so their figures stay an honest cross-check.
