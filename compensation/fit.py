@@ -175,18 +175,23 @@ def _residual_pass(stack: Stack, blocks: list[slice], design: Callable[[slice], 
 
 
 def _blockwise_lstsq(pieces: Iterable[tuple[np.ndarray, np.ndarray]], columns: int,
-                     rows: int) -> tuple[np.ndarray, float]:
+                     rows: int) -> tuple[np.ndarray, float, np.ndarray]:
     """Minimum-norm least squares of y on x fed by row blocks, never stacking the rows: R of [x | y]
     accumulated by QR of [R so far; next block], then lstsq of R's x part on its y column (the same
     minimizers and singular values as lstsq of x itself) with lstsq's own cut-off for `rows` rows.
-    (coefficients, condition number of x)."""
+    (coefficients, condition number of x, pinv(x^T x) from R's singular values: the covariance's bread
+    to eps x cond(x), where pinv of the Gram matrix loses eps x cond(x)^2 and at a condition number of
+    5e7 gave standard errors hundreds of times too small)."""
     r = np.empty((0, columns + 1))
     for x, y in pieces:
         r = np.linalg.qr(np.vstack([r, np.column_stack([x, y])]), mode="r")
     r = np.pad(r, ((0, max(0, columns + 1 - len(r))), (0, 0)))   # fewer rows than columns
-    coef, _, _, sv = np.linalg.lstsq(r[:columns, :columns], r[:columns, columns],
-                                     rcond=np.finfo(np.float64).eps * max(rows, columns))
-    return coef, float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    cutoff = np.finfo(np.float64).eps * max(rows, columns)
+    coef, _, _, sv = np.linalg.lstsq(r[:columns, :columns], r[:columns, columns], rcond=cutoff)
+    _, s, vt = np.linalg.svd(r[:columns, :columns])
+    kept = s > cutoff * s[0]
+    bread = (vt[kept].T / s[kept] ** 2) @ vt[kept]
+    return coef, float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"), bread
 
 
 def _solve(stack: Stack, warmup: Warmup | None, runs: list[int],
@@ -207,15 +212,16 @@ def _solve(stack: Stack, warmup: Warmup | None, runs: list[int],
         coef_s = np.linalg.solve(gram, rhs[used] / scale)
         coef_s += np.linalg.solve(gram, _residual_pass(stack, blocks, design, coef_s)[0])   # lstsq's digits
         cond = float(np.sqrt(eig[-1] / eig[0]))
+        bread = None   # pinv(gram) when asked: within the guard it loses under 1e-6
     else:
         pieces = ((design(block), stack.target[block]) for block in blocks)
-        coef_s, cond = _blockwise_lstsq(pieces, len(used), sum(b.stop - b.start for b in blocks))
+        coef_s, cond, bread = _blockwise_lstsq(pieces, len(used), sum(b.stop - b.start for b in blocks))
     _, rss, scores = _residual_pass(stack, blocks, design, coef_s, block_rows)
     coef = np.zeros(len(norms))
     coef[used] = coef_s / scale
     if scores is None:
         return coef, None, rss, cond
-    bread = np.linalg.pinv(gram)
+    bread = np.linalg.pinv(gram) if bread is None else bread
     meat = scores.T @ scores * (len(scores) / max(len(scores) - 1, 1))   # cluster-robust small-sample factor
     cov = np.zeros((len(norms), len(norms)))
     cov[np.ix_(used, used)] = bread @ meat @ bread / np.outer(scale, scale)

@@ -186,3 +186,30 @@ def test_a_rows_file_reads_back_the_row_blocks_it_was_given(tmp_path) -> None:
         on_disk.append(rows[:, :2])
     on_disk.close()
     assert not on_disk.path.exists()
+
+
+@pytest.mark.parametrize(("swing_c", "condition", "within"), [(0.3, 1.5e7, 0.1), (0.2, 5.2e7, 0.5)])
+def test_an_ill_conditioned_fits_standard_errors_are_the_sandwich_of_its_designs_svd(tmp_path, swing_c, condition,
+                                                                                     within) -> None:
+    """Model (1) on a nearly constant temperature (condition numbers beyond the normal equations'
+    guard, under the hard limit): the covariance's bread from the QR's R, not pinv(X^T X), whose
+    cond^2 left the standard errors 400 to 1200 times too small at 5.2e7. What remains apart from the
+    reference is the coefficients' own indeterminacy at that conditioning (3 % at 1.5e7, 30 % at 5.2e7)."""
+    frames = []
+    for seed in (40, 41):
+        f = model4_run(seed, duration_s=20000.0)
+        f["t1_c"] = (20.0 + swing_c * np.sin(f["time_s"] / 4000.0)
+                     + 0.001 * np.random.default_rng(seed).normal(size=len(f)))
+        frames.append(f)
+    fitted = comp.fit(frames, "1")
+    assert fitted.condition_number == pytest.approx(condition, rel=0.05)
+    stack = in_memory(frames, "1", comp.Processing(), tmp_path)
+    x, y = stack.fixed, stack.target
+    norms = np.linalg.norm(x, axis=0)
+    u, s, vt = np.linalg.svd(x / norms, full_matrices=False)
+    resid = y - (x / norms) @ (vt.T @ ((u.T @ y) / s))
+    scores = np.add.reduceat((x / norms) * resid[:, None], np.arange(0, len(y), stack.block_rows), axis=0)
+    bread = (vt.T / s ** 2) @ vt
+    blocks = len(scores)
+    expected = np.sqrt(np.diag(bread @ (scores.T @ scores) @ bread) * blocks / (blocks - 1)) / norms
+    np.testing.assert_allclose([c.stderr for c in fitted.coefficients], expected, rtol=within)
