@@ -26,6 +26,7 @@ from compensation.inputs import filtered, omega0, segments, valid_rows, window_o
 from compensation.metrics import residual_metrics
 from compensation.noise_model import NoiseFit, NoiseFitError, fit_noise
 from compensation.schema import META_GYRO
+from reports.decimate import hours_trace
 from reports.runs import Run
 
 MODEL_NAMES = ("1", "3", "4")
@@ -63,7 +64,8 @@ class ModelComparison:
 
     fits: dict[str, comp.Fit]
     drift_by_run: dict[str, dict[str, float]]   # model -> run name -> compensated drift_pp, deg/h
-    sweep_lp_dph: dict[str, np.ndarray]          # model -> filtered compensated residual of the first sweep
+    sweep_traces: dict[str, tuple[np.ndarray, np.ndarray]]   # model -> the first sweep's filtered compensated
+                                                             # residual as its figure draws it (h, deg/h)
     failures: dict[str, str]                     # model -> why it could not be fitted
 
 
@@ -176,6 +178,6 @@ def compare_models(sweeps: list[Run], analyses: tuple[RunAnalysis, ...], fit_pro
                                            [valid_rows(a.run.frame)], c.window, processing.lowpass)
             # drift_pp_dph as the metrics table reads it: peak-to-peak of the filtered residual over the window
             drift[model][a.run.name] = float(np.ptp(filtered_dph[c.window])) if c.window.any() else math.nan
-            if a.run is sweeps[0]:
-                lp[model] = filtered_dph
-    return ModelComparison(fits=fits, drift_by_run=drift, sweep_lp_dph=lp, failures=failures)
+            if a.run is sweeps[0]:   # its trace, not the curve: a long run's is tens of MB
+                lp[model] = hours_trace(c.uptime_s, filtered_dph)
+    return ModelComparison(fits=fits, drift_by_run=drift, sweep_traces=lp, failures=failures)

@@ -9,7 +9,10 @@ the pieces so no line is drawn across a table move or a hold.
 
 import numpy as np
 
+from compensation.allan import SECONDS_PER_HOUR
 from compensation.filters import contiguous_pieces, sample_interval
+
+MAX_POINTS = 4000   # points per line of a figure, about
 
 
 def min_max_trace(time_s: np.ndarray, values: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
@@ -35,3 +38,10 @@ def min_max_trace(time_s: np.ndarray, values: np.ndarray, bins: int) -> tuple[np
     # a NaN point after the last bin of every piece but the last
     ends = np.searchsorted(starts, [p.start for p in pieces[1:]]) * 2
     return np.insert(t, ends, np.nan), np.insert(v, ends, np.nan)
+
+
+def hours_trace(time_s: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hours and values of at most about MAX_POINTS points, as a figure draws a series: each bin's
+    extremes, NaN at gaps. Small enough to keep in place of the series it was made from."""
+    t, v = min_max_trace(time_s, values, MAX_POINTS // 2)
+    return t / SECONDS_PER_HOUR, v

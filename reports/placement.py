@@ -15,8 +15,9 @@ from matplotlib.axes import Axes
 from compensation.inputs import LOGGER_PREFIX
 from compensation.placement import COVERAGE, Placement
 from compensation.schema import META_LOGGER
+from reports.decimate import hours_trace as _trace
 from reports.pdf import Column, Document
-from reports.plots import _grid, _trace
+from reports.plots import _grid
 
 TOP_PAIRS = 10
 

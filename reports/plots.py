@@ -1,7 +1,7 @@
 """The report's figures, each drawn into axes the page layout hands out (vector output).
 
 Curves are the low-pass-filtered residuals the drift metric is read from. A long one is thinned to
-about MAX_POINTS per line for a compact vector PDF by each bin's least and greatest value
+about decimate.MAX_POINTS per line for a compact vector PDF by each bin's least and greatest value
 (reports/decimate.py: a peak the drift is read from stays on the plot), and broken (NaN) at gaps
 such as table moves so no line is drawn across an excluded span.
 """
@@ -13,17 +13,10 @@ from matplotlib.axes import Axes
 from compensation.allan import SECONDS_PER_HOUR
 from compensation.noise_model import NoiseFit, TermEstimate
 from reports.analysis import Curves
-from reports.decimate import min_max_trace
+from reports.decimate import hours_trace as _trace
 
-MAX_POINTS = 4000
 RAW, COMP = "#b0413e", "#1f5fa8"          # raw and compensated, on every figure
 MODEL_COLORS = {"1": "#d08c2b", "3": "#6a8f3a", "4": COMP}
-
-
-def _trace(time_s: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Hours and values of at most about MAX_POINTS points: each bin's extremes, NaN at gaps."""
-    t, v = min_max_trace(time_s, values, MAX_POINTS // 2)
-    return t / SECONDS_PER_HOUR, v
 
 
 def _grid(ax: Axes) -> None:
@@ -63,11 +56,12 @@ def residual(ax: Axes, curves: Curves, which: str, title: str,
     _grid(ax)
 
 
-def model_comparison(ax: Axes, curves: Curves, by_model: dict[str, np.ndarray]) -> None:
-    """Raw and models (1)(3)(4) residuals over the sweep, low-pass filtered, deg/h."""
+def model_comparison(ax: Axes, curves: Curves, by_model: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """Raw and models (1)(3)(4) residuals over the sweep, low-pass filtered, deg/h (the models' as
+    their traces, hours and deg/h)."""
     ax.plot(*_trace(curves.uptime_s, curves.raw_lp_dph), color=RAW, lw=0.8, label="raw (no model)")
-    for model, y in by_model.items():
-        ax.plot(*_trace(curves.uptime_s, y), color=MODEL_COLORS[model], lw=0.9, label=f"model ({model})")
+    for model, (hours, y) in by_model.items():
+        ax.plot(hours, y, color=MODEL_COLORS[model], lw=0.9, label=f"model ({model})")
     ax.set_ylabel("residual rate, deg/h")
     ax.set_xlabel("time since gyro switch-on, h")
     ax.set_title("Models (1), (3), (4) refitted on the sweep")

@@ -331,7 +331,7 @@ def model_page(doc: Document, c: ReportContent, sweep: RunAnalysis) -> None:
     doc.new_page()
     doc.heading("Model comparison")
     (ax,) = doc.axes(4.6)
-    plots.model_comparison(ax, sweep.curves, cmp.sweep_lp_dph)
+    plots.model_comparison(ax, sweep.curves, cmp.sweep_traces)
     runs = [a.run.name for a in c.analyses]
     titles = [_short(c, a) for a in c.analyses]
     rows = [["raw (no model)", *(num(a.evaluation.whole.raw.drift_pp_dph) for a in c.analyses)]]
