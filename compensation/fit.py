@@ -177,21 +177,20 @@ def _residual_pass(stack: Stack, blocks: list[slice], design: Callable[[slice], 
 def _blockwise_lstsq(pieces: Iterable[tuple[np.ndarray, np.ndarray]], columns: int,
                      rows: int) -> tuple[np.ndarray, float, np.ndarray]:
     """Minimum-norm least squares of y on x fed by row blocks, never stacking the rows: R of [x | y]
-    accumulated by QR of [R so far; next block], then lstsq of R's x part on its y column (the same
-    minimizers and singular values as lstsq of x itself) with lstsq's own cut-off for `rows` rows.
-    (coefficients, condition number of x, pinv(x^T x) from R's singular values: the covariance's bread
-    to eps x cond(x), where pinv of the Gram matrix loses eps x cond(x)^2 and at a condition number of
-    5e7 gave standard errors hundreds of times too small)."""
+    accumulated by QR of [R so far; next block], then the SVD of R's x part (the same singular values
+    and minimizers as x itself), singular values under lstsq's own cut-off for `rows` rows left out.
+    (coefficients, condition number of x, pinv(x^T x) from those singular values: the covariance's
+    bread to eps x cond(x), where pinv of the Gram matrix loses eps x cond(x)^2 and at a condition
+    number of 5e7 gave standard errors hundreds of times too small)."""
     r = np.empty((0, columns + 1))
     for x, y in pieces:
         r = np.linalg.qr(np.vstack([r, np.column_stack([x, y])]), mode="r")
     r = np.pad(r, ((0, max(0, columns + 1 - len(r))), (0, 0)))   # fewer rows than columns
-    cutoff = np.finfo(np.float64).eps * max(rows, columns)
-    coef, _, _, sv = np.linalg.lstsq(r[:columns, :columns], r[:columns, columns], rcond=cutoff)
-    _, s, vt = np.linalg.svd(r[:columns, :columns])
-    kept = s > cutoff * s[0]
+    u, s, vt = np.linalg.svd(r[:columns, :columns])
+    kept = s > np.finfo(np.float64).eps * max(rows, columns) * s[0]
+    coef = vt[kept].T @ ((u[:, kept].T @ r[:columns, columns]) / s[kept])
     bread = (vt[kept].T / s[kept] ** 2) @ vt[kept]
-    return coef, float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"), bread
+    return coef, float(s[0] / s[-1]) if s[-1] > 0 else float("inf"), bread
 
 
 def _solve(stack: Stack, warmup: Warmup | None, runs: list[int],
@@ -212,7 +211,7 @@ def _solve(stack: Stack, warmup: Warmup | None, runs: list[int],
         coef_s = np.linalg.solve(gram, rhs[used] / scale)
         coef_s += np.linalg.solve(gram, _residual_pass(stack, blocks, design, coef_s)[0])   # lstsq's digits
         cond = float(np.sqrt(eig[-1] / eig[0]))
-        bread = None   # pinv(gram) when asked: within the guard it loses under 1e-6
+        bread = np.linalg.pinv(gram)   # within the guard it loses under 1e-6
     else:
         pieces = ((design(block), stack.target[block]) for block in blocks)
         coef_s, cond, bread = _blockwise_lstsq(pieces, len(used), sum(b.stop - b.start for b in blocks))
@@ -221,7 +220,6 @@ def _solve(stack: Stack, warmup: Warmup | None, runs: list[int],
     coef[used] = coef_s / scale
     if scores is None:
         return coef, None, rss, cond
-    bread = np.linalg.pinv(gram) if bread is None else bread
     meat = scores.T @ scores * (len(scores) / max(len(scores) - 1, 1))   # cluster-robust small-sample factor
     cov = np.zeros((len(norms), len(norms)))
     cov[np.ix_(used, used)] = bread @ meat @ bread / np.outer(scale, scale)
