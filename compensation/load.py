@@ -403,8 +403,10 @@ class _Rows:
         self.width = width
         self._chunks: list[np.ndarray] = []
         self._pending: list[tuple] = []   # the rows not yet in a chunk
+        self._sorted_by: tuple[int | None] | None = None   # (keys,) the one chunk is sorted by
 
     def append(self, row: tuple) -> None:
+        self._sorted_by = None
         self._pending.append(row)
         if len(self._pending) == _CHUNK_ROWS:
             self._chunks.append(self._pending_chunk())
@@ -421,11 +423,12 @@ class _Rows:
         """Sort the rows in place and return them, shape (rows, width), in the order sorted() gives
         their tuples: by bench time, ties by the next number and so on (lexsort's last key is its
         first; both sorts are stable and take -0.0 for 0.0, so they agree on every row without NaN);
-        by the first `keys` numbers only, ties kept in arrival order, when given."""
-        rows = np.concatenate([*self._chunks, self._pending_chunk()])
-        rows = rows[np.lexsort(rows.T[:keys][::-1])]
-        self._chunks = [rows]
-        return rows
+        by the first `keys` numbers only, ties kept in arrival order, when given. Sorted once: the
+        table is read by two steps of each file, and by the next file when it records none."""
+        if self._sorted_by != (keys,):
+            rows = np.concatenate([*self._chunks, self._pending_chunk()])
+            self._chunks, self._sorted_by = [rows[np.lexsort(rows.T[:keys][::-1])]], (keys,)
+        return self._chunks[0]
 
 
 class _Timeline:
