@@ -106,4 +106,3 @@ class RowsFile:
 def _remove(fd: int, path: Path) -> None:
     os.close(fd)
     path.unlink(missing_ok=True)
-

@@ -158,7 +158,7 @@ def compare_models(sweeps: list[Run], analyses: tuple[RunAnalysis, ...], fit_pro
     spec's `processing` (over the analysis' window; its raw side is the analysis'): what model (4)
     buys over (1) and (3). The calibration under test is never reused as a refit: its coefficients
     may have been edited."""
-    fits, drift, lp, failures = {}, {}, {}, {}
+    fits, drift, traces, failures = {}, {}, {}, {}
     frames = [r.frame for r in sweeps]
     for model in MODEL_NAMES:
         try:
@@ -179,5 +179,5 @@ def compare_models(sweeps: list[Run], analyses: tuple[RunAnalysis, ...], fit_pro
             # drift_pp_dph as the metrics table reads it: peak-to-peak of the filtered residual over the window
             drift[model][a.run.name] = float(np.ptp(filtered_dph[c.window])) if c.window.any() else math.nan
             if a.run is sweeps[0]:   # its trace, not the curve: a long run's is tens of MB
-                lp[model] = hours_trace(c.uptime_s, filtered_dph)
-    return ModelComparison(fits=fits, drift_by_run=drift, sweep_traces=lp, failures=failures)
+                traces[model] = hours_trace(c.uptime_s, filtered_dph)
+    return ModelComparison(fits=fits, drift_by_run=drift, sweep_traces=traces, failures=failures)

@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from compensation.inputs import LOGGER_PREFIX
 from compensation.placement import COVERAGE, Placement
 from compensation.schema import META_LOGGER
-from reports.decimate import hours_trace as _trace
+from reports.decimate import hours_trace
 from reports.pdf import Column, Document
 from reports.plots import _grid
 
@@ -35,7 +35,7 @@ def channel_temperatures(ax: Axes, frame: pd.DataFrame, title: str) -> None:
     """Every logger channel's temperature over one run, degC, against operating time in hours."""
     t = frame["time_s"].to_numpy(dtype=float)
     for column in (c for c in frame.columns if isinstance(c, str) and c.startswith(LOGGER_PREFIX)):
-        ax.plot(*_trace(t, frame[column].to_numpy(dtype=float)), lw=0.9, label=column.removeprefix(LOGGER_PREFIX))
+        ax.plot(*hours_trace(t, frame[column].to_numpy(dtype=float)), lw=0.9, label=column.removeprefix(LOGGER_PREFIX))
     ax.set_ylabel("temperature, degC")
     ax.set_xlabel("operating time, h")
     ax.set_title(title)

@@ -13,7 +13,7 @@ from matplotlib.axes import Axes
 from compensation.allan import SECONDS_PER_HOUR
 from compensation.noise_model import NoiseFit, TermEstimate
 from reports.analysis import Curves
-from reports.decimate import hours_trace as _trace
+from reports.decimate import hours_trace
 
 RAW, COMP = "#b0413e", "#1f5fa8"          # raw and compensated, on every figure
 MODEL_COLORS = {"1": "#d08c2b", "3": "#6a8f3a", "4": COMP}
@@ -27,11 +27,11 @@ def _grid(ax: Axes) -> None:
 def temperature_profile(ax: Axes, frame: pd.DataFrame) -> None:
     """Chamber air (from before the switch-on) and the three gyro sensors over the sweep, degC."""
     chamber = frame.attrs["chamber"]
-    ax.plot(*_trace(chamber.time_s, chamber.air_c), "--", color="#444444", lw=0.9, label="chamber air")
+    ax.plot(*hours_trace(chamber.time_s, chamber.air_c), "--", color="#444444", lw=0.9, label="chamber air")
     t = frame["time_s"].to_numpy(dtype=float)
     for column, label, color in (("t1_c", "T1 (monoblock)", "#c0392b"), ("t2_c", "T2 (monoblock)", "#e67e22"),
                                  ("housing_c", "T_K (housing)", "#2c7fb8")):
-        ax.plot(*_trace(t, frame[column].to_numpy(dtype=float)), "-", color=color, lw=0.9, label=label)
+        ax.plot(*hours_trace(t, frame[column].to_numpy(dtype=float)), "-", color=color, lw=0.9, label=label)
     ax.set_ylabel("temperature, degC")
     ax.set_title("Temperature profile")
     ax.legend(loc="best", ncols=2, frameon=False)
@@ -44,7 +44,7 @@ def residual(ax: Axes, curves: Curves, which: str, title: str,
     vertical lines with the position names (the paper's Fig. 5)."""
     y = curves.raw_lp_dph if which == "raw" else curves.comp_lp_dph
     label = "raw: rate - Omega_0" if which == "raw" else "compensated: rate - Omega_0 - B_TC"
-    ax.plot(*_trace(curves.uptime_s, y), color=RAW if which == "raw" else COMP, lw=0.9, label=label)
+    ax.plot(*hours_trace(curves.uptime_s, y), color=RAW if which == "raw" else COMP, lw=0.9, label=label)
     ax.set_ylabel("residual rate, deg/h")
     ax.set_title(title)
     for name, start_s in (changes or {}).items():
@@ -59,7 +59,7 @@ def residual(ax: Axes, curves: Curves, which: str, title: str,
 def model_comparison(ax: Axes, curves: Curves, by_model: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
     """Raw and models (1)(3)(4) residuals over the sweep, low-pass filtered, deg/h (the models' as
     their traces, hours and deg/h)."""
-    ax.plot(*_trace(curves.uptime_s, curves.raw_lp_dph), color=RAW, lw=0.8, label="raw (no model)")
+    ax.plot(*hours_trace(curves.uptime_s, curves.raw_lp_dph), color=RAW, lw=0.8, label="raw (no model)")
     for model, (hours, y) in by_model.items():
         ax.plot(hours, y, color=MODEL_COLORS[model], lw=0.9, label=f"model ({model})")
     ax.set_ylabel("residual rate, deg/h")
@@ -100,7 +100,7 @@ def overlay(ax: Axes, traces: list[tuple[str | None, np.ndarray, np.ndarray, str
     """Several runs' curves on one time axis since their own switch-on: (label or None, uptime s, values,
     colour, line style) each."""
     for label, time_s, values, color, style in traces:
-        ax.plot(*_trace(time_s, values), style, color=color, lw=0.9, label=label)
+        ax.plot(*hours_trace(time_s, values), style, color=color, lw=0.9, label=label)
     ax.set_ylabel(ylabel)
     ax.set_xlabel("time since gyro switch-on, h")
     ax.set_title(title)
