@@ -129,6 +129,11 @@ class RunResidual:
     def rows_of(self, label: int) -> np.ndarray:
         return self.segments == label
 
+    @property
+    def raw(self) -> np.ndarray:
+        """rate - Omega_0 on the valid rows: the residual before B_TC (the improvement's raw side)."""
+        return self._rate - self.omega0
+
     # --- the measurement and its budget -----------------------------------------------------
 
     def measure(self, name: str, metric: Metric, seed: int = 0) -> Measurement:

@@ -46,14 +46,11 @@ class RunShape:
 def survey(blocks: Iterable[pd.DataFrame], processing: Processing) -> RunShape:
     """One pass over the run: its time steps, span and segment names; a missing temperature column
     (or, for a CSV, a bad cell) is refused here, before anything is computed or written."""
-    used = (processing.model1_sensor, *processing.dt_pair, processing.housing_sensor)
     every, valid = TimeSteps(), TimeSteps()
     labels: dict = {}
     first_s, last_s = np.inf, -np.inf
     for block in blocks:
-        if missing := [c for c in dict.fromkeys(used) if c not in block]:
-            raise ValueError(f"{block.attrs.get('name', 'the data')}: no temperature column "
-                             f"{', '.join(missing)} (a logger channel the run did not record?)")
+        check_temperatures(block, processing)
         time_s = column(block, "time_s")
         every.add(time_s)
         valid.add(time_s[valid_rows(block)])
@@ -62,6 +59,14 @@ def survey(blocks: Iterable[pd.DataFrame], processing: Processing) -> RunShape:
         labels = block.attrs.get("segment_labels", labels)
     return RunShape(every.rows, nominal_step(every.median(positive_only=True)), valid.median(positive_only=True),
                     last_s - first_s, labels)
+
+
+def check_temperatures(block: pd.DataFrame, processing: Processing) -> None:
+    """Refuse a run without a temperature column the model inputs are made of."""
+    used = (processing.model1_sensor, *processing.dt_pair, processing.housing_sensor)
+    if missing := [c for c in dict.fromkeys(used) if c not in block]:
+        raise ValueError(f"{block.attrs.get('name', 'the data')}: no temperature column "
+                         f"{', '.join(missing)} (a logger channel the run did not record?)")
 
 
 def nominal_step(dt_s: float) -> float:

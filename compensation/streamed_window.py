@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from compensation.allan import phase_oadev
+from compensation.allan import AllanDeviation, phase_oadev
 from compensation.metrics import NO_METRICS, ResidualMetrics, averaging_rows, stability_of_means, window_metrics
 from compensation.row_file import CHUNK_ROWS, RowFile
 
@@ -30,6 +30,7 @@ class StreamedWindow:
         self._total = 0.0
         self._low = np.inf
         self._high = -np.inf
+        self._allan: AllanDeviation | None = None
 
     def add(self, residual: np.ndarray) -> None:
         """The window's next residual rows (deg/h, unfiltered)."""
@@ -49,18 +50,29 @@ class StreamedWindow:
     def metrics(self) -> ResidualMetrics:
         """The window's metrics, as residual_metrics gives them for the whole residual at once."""
         rows = len(self._residual)
-        try:
-            if rows == 0:
-                return NO_METRICS
-            phase = self._phase()
-            try:
-                ad = phase_oadev(phase, 1.0 / self._dt_s)
-            finally:
-                phase.close()
-        finally:
-            self._residual.close()
+        if rows == 0:
+            return NO_METRICS
         return window_metrics(float(self._high - self._low), stability_of_means(np.concatenate(self._means)),
-                              ad, rows * self._dt_s)
+                              self.allan(), rows * self._dt_s)
+
+    def allan(self) -> AllanDeviation:
+        """The overlapping Allan deviation of the window's residual, as `oadev` of it whole, made once:
+        the residual's file is removed after."""
+        if self._allan is None:
+            try:
+                phase = self._phase() if len(self._residual) else np.zeros(1)
+                try:
+                    self._allan = phase_oadev(phase, 1.0 / self._dt_s)
+                finally:
+                    if isinstance(phase, RowFile):
+                        phase.close()
+            finally:
+                self._residual.close()
+        return self._allan
+
+    def close(self) -> None:
+        """Remove the residual's file (a window measured or given up)."""
+        self._residual.close()
 
     def _phase(self) -> RowFile:
         """x[0] = 0, x[k] = sum(y[:k] - mean): the residual integrated, read and written in chunks."""

@@ -22,6 +22,7 @@ from compensation.schema import META_UNIT
 from reports import analysis, plots, thermal
 from reports.acceptance import ReportInputError, calibration_file, check_output, fitted_runs
 from reports.content import Calibration
+from reports.decimate import hours_trace
 from reports.numbers import DASH, num
 from reports.pdf import STYLE, Column, Document
 from reports.runs import Run, RunFolderError, read_run
@@ -312,12 +313,13 @@ def _figures(doc: Document, c: ComparisonContent) -> None:
         color = GROUP_COLORS[n % len(GROUP_COLORS)]
         for i, a in enumerate(group):
             label = g.label if i == 0 else None
-            raw.append((label, a.curves.uptime_s, a.curves.raw_lp_dph, color, "-"))
+            raw.append((label, a.traces.raw, color, "-"))
             if g.calibration is not None:
-                comp_side.append((label, a.curves.uptime_s, a.curves.comp_lp_dph, color, "-"))
+                comp_side.append((label, a.traces.compensated, color, "-"))
             t = a.run.frame["time_s"].to_numpy(dtype=float)
-            temps.append((label and f"{label}: T1", t, a.run.frame["t1_c"].to_numpy(dtype=float), color, "-"))
-            temps.append((label and f"{label}: T_K", t, a.run.frame["housing_c"].to_numpy(dtype=float), color, "--"))
+            for sensor, name, style in (("t1_c", "T1", "-"), ("housing_c", "T_K", "--")):
+                temps.append((label and f"{label}: {name}",
+                              hours_trace(t, a.run.frame[sensor].to_numpy(dtype=float)), color, style))
     doc.new_page()
     panels = doc.axes(8.4 if comp_side else 5.6, 3 if comp_side else 2, share_x=True)
     plots.overlay(panels[0], raw, "residual rate, deg/h", "Raw drift (rate - Omega_0, low-pass), aligned on switch-on")

@@ -50,12 +50,12 @@ class RunCoverage:
 
     def reached_c(self, sensor: str) -> tuple[float, float]:
         """Lowest and highest `sensor` temperature over the judged (valid) data, degC; NaN if none."""
-        time_s = self.analysis.curves.uptime_s
-        if not len(time_s):
+        first_s, last_s = self.analysis.valid_span_s
+        if not math.isfinite(first_s):
             return math.nan, math.nan
         if sensor == "chamber_air_c":
             chamber = self.run.chamber
-            values = chamber.air_c[(chamber.time_s >= time_s.min()) & (chamber.time_s <= time_s.max())]
+            values = chamber.air_c[(chamber.time_s >= first_s) & (chamber.time_s <= last_s)]
         else:
             frame = self.run.frame
             values = frame[sensor].to_numpy(dtype=np.float64)[valid_rows(frame)]
@@ -67,16 +67,12 @@ def run_coverage(a: RunAnalysis) -> RunCoverage:
     """The run's planned dwells with the valid seconds loaded for each (segments matched by name:
     a segment split by a resume counts all its pieces)."""
     plan = a.run.progress.plan or ()
-    labels = {int(k): str(v) for k, v in a.run.frame.attrs.get("segment_labels", {}).items()}
-    counts = dict(zip(*np.unique(a.curves.segment, return_counts=True), strict=True))
-    valid_s: dict[str, float] = {}
-    for number, label in labels.items():
-        valid_s[label] = valid_s.get(label, 0.0) + counts.get(number, 0) / a.curves.rate_hz
     by_segment: dict[str, list[PlannedStep]] = {}
     for step in plan:
         if step.segment and step.dwell_s is not None:
             by_segment.setdefault(step.segment, []).append(step)
-    return RunCoverage(a, tuple(Dwell(segment, tuple(steps), sum(s.dwell_s for s in steps), valid_s.get(segment, 0.0))
+    return RunCoverage(a, tuple(Dwell(segment, tuple(steps), sum(s.dwell_s for s in steps),
+                                      a.valid_s_by_segment.get(segment, 0.0))
                                 for segment, steps in by_segment.items()))
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import compensation as comp
+from compensation.inputs import window_of
 from compensation.measurands import Measurement, Metric, RunResidual
 from compensation.schema import META_BENCH, META_GYRO
 from compensation.self_check import AZIMUTH_POSITIONS, ROLL_POSITIONS, SelfCheck, earth_rate_self_check
@@ -43,11 +44,12 @@ def measure_run(a: RunAnalysis, fit: comp.Fit, unit_type: UnitType) -> RunMeasur
     rr = RunResidual(run.frame, fit, m.processing, float(bench["site_latitude_deg"]),
                      float(bench["fixture_tilt_deg"]), float(gyro["pulse_weight_arcsec"]), run.setup)
     rows = _segment_rows(a, rr)
+    window = window_of(run.frame, a.excluded)
     metrics: dict[Place, Metric] = {}
     for spec in unit_type.requirements:
         if spec.scope in run.acceptance:
             for place in places(spec):
-                metrics[(spec.name, place)] = _metric(rr, spec, place, rows, a.curves.window, m.stability_window_s)
+                metrics[(spec.name, place)] = _metric(rr, spec, place, rows, window, m.stability_window_s)
     measured = rr.measure_all(metrics)
     check = None
     if "orientation" in run.acceptance and all(p in rows for p in AZIMUTH_POSITIONS + ROLL_POSITIONS):
@@ -56,7 +58,7 @@ def measure_run(a: RunAnalysis, fit: comp.Fit, unit_type: UnitType) -> RunMeasur
         levels = {p: float(np.mean(rr.residual[rows[p]] + rr.omega0[rows[p]])) for p in positions}
         times = {p: float(np.mean(rr.time_s[rows[p]])) for p in positions}
         check = earth_rate_self_check(levels, rr.latitude_deg, rr.tilt_deg, m.self_check_tolerance, times)
-    return RunMeasurements(run.name, measured, {p: metric(a.curves.raw_dph) for p, metric in metrics.items()}, check)
+    return RunMeasurements(run.name, measured, {p: metric(rr.raw) for p, metric in metrics.items()}, check)
 
 
 def _segment_rows(a: RunAnalysis, rr: RunResidual) -> dict[str, np.ndarray]:

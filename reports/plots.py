@@ -1,7 +1,8 @@
 """The report's figures, each drawn into axes the page layout hands out (vector output).
 
-Curves are the low-pass-filtered residuals the drift metric is read from. A long one is thinned to
-about decimate.MAX_POINTS per line for a compact vector PDF by each bin's least and greatest value
+Residuals are drawn as the analysis' traces of the low-pass-filtered curves the drift metric is read
+from: thinned to about decimate.MAX_POINTS per line for a compact vector PDF by each bin's least and
+greatest value
 (reports/decimate.py: a peak the drift is read from stays on the plot), and broken (NaN) at gaps
 such as table moves so no line is drawn across an excluded span.
 """
@@ -12,7 +13,7 @@ from matplotlib.axes import Axes
 
 from compensation.allan import SECONDS_PER_HOUR
 from compensation.noise_model import NoiseFit, TermEstimate
-from reports.analysis import Curves
+from reports.analysis import Traces
 from reports.decimate import hours_trace
 
 RAW, COMP = "#b0413e", "#1f5fa8"          # raw and compensated, on every figure
@@ -38,13 +39,13 @@ def temperature_profile(ax: Axes, frame: pd.DataFrame) -> None:
     _grid(ax)
 
 
-def residual(ax: Axes, curves: Curves, which: str, title: str,
+def residual(ax: Axes, traces: Traces, which: str, title: str,
              changes: dict[str, float] | None = None) -> None:
     """Raw or compensated low-pass residual, deg/h; `changes`: segment label -> start (s), drawn as
     vertical lines with the position names (the paper's Fig. 5)."""
-    y = curves.raw_lp_dph if which == "raw" else curves.comp_lp_dph
+    trace = traces.raw if which == "raw" else traces.compensated
     label = "raw: rate - Omega_0" if which == "raw" else "compensated: rate - Omega_0 - B_TC"
-    ax.plot(*hours_trace(curves.uptime_s, y), color=RAW if which == "raw" else COMP, lw=0.9, label=label)
+    ax.plot(*trace, color=RAW if which == "raw" else COMP, lw=0.9, label=label)
     ax.set_ylabel("residual rate, deg/h")
     ax.set_title(title)
     for name, start_s in (changes or {}).items():
@@ -56,10 +57,10 @@ def residual(ax: Axes, curves: Curves, which: str, title: str,
     _grid(ax)
 
 
-def model_comparison(ax: Axes, curves: Curves, by_model: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
-    """Raw and models (1)(3)(4) residuals over the sweep, low-pass filtered, deg/h (the models' as
-    their traces, hours and deg/h)."""
-    ax.plot(*hours_trace(curves.uptime_s, curves.raw_lp_dph), color=RAW, lw=0.8, label="raw (no model)")
+def model_comparison(ax: Axes, traces: Traces, by_model: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """Raw and models (1)(3)(4) residuals over the sweep, low-pass filtered, deg/h (traces: hours and
+    deg/h)."""
+    ax.plot(*traces.raw, color=RAW, lw=0.8, label="raw (no model)")
     for model, (hours, y) in by_model.items():
         ax.plot(hours, y, color=MODEL_COLORS[model], lw=0.9, label=f"model ({model})")
     ax.set_ylabel("residual rate, deg/h")
@@ -95,12 +96,12 @@ def term_text(e: TermEstimate) -> str:
     return f"< {e.value:.2g}"
 
 
-def overlay(ax: Axes, traces: list[tuple[str | None, np.ndarray, np.ndarray, str, str]], ylabel: str,
+def overlay(ax: Axes, traces: list[tuple[str | None, tuple[np.ndarray, np.ndarray], str, str]], ylabel: str,
             title: str) -> None:
-    """Several runs' curves on one time axis since their own switch-on: (label or None, uptime s, values,
+    """Several runs' traces on one time axis since their own switch-on: (label or None, (hours, values),
     colour, line style) each."""
-    for label, time_s, values, color, style in traces:
-        ax.plot(*hours_trace(time_s, values), style, color=color, lw=0.9, label=label)
+    for label, trace, color, style in traces:
+        ax.plot(*trace, style, color=color, lw=0.9, label=label)
     ax.set_ylabel(ylabel)
     ax.set_xlabel("time since gyro switch-on, h")
     ax.set_title(title)

@@ -175,7 +175,7 @@ def conditions(doc: Document, c: ReportContent) -> None:
         bench, gyro = a.run.metadata.get(META_BENCH, {}), a.run.metadata.get(META_GYRO, {})
         rows.append([a.run.name, f"{bench.get('site_latitude_deg', '?')} deg N",
                      f"{bench.get('fixture_tilt_deg', '?')} deg", f"{gyro.get('sample_rate_hz', '?')} Hz",
-                     f"{a.curves.rate_hz:g} Hz", f"{gyro.get('pulse_weight_arcsec', '?')} arcsec"])
+                     f"{a.rate_hz:g} Hz", f"{gyro.get('pulse_weight_arcsec', '?')} arcsec"])
     doc.table([Column("run", 0.36), Column("site latitude", 0.14), Column("sensitive axis tilt", 0.15),
                Column("gyro sample rate", 0.13), Column("analysis rate", 0.11), Column("pulse weight", 0.11)],
               rows)
@@ -297,8 +297,8 @@ def figures(doc: Document, c: ReportContent) -> None:
         doc.heading(f"Thermal sweep: {sweep.run.name}")
         t_ax, raw_ax, comp_ax = doc.axes(8.6, n=3)
         plots.temperature_profile(t_ax, sweep.run.frame)
-        plots.residual(raw_ax, sweep.curves, "raw", "Raw rate over the sweep")
-        plots.residual(comp_ax, sweep.curves, "comp", "Compensated rate over the sweep" + note)
+        plots.residual(raw_ax, sweep.traces, "raw", "Raw rate over the sweep")
+        plots.residual(comp_ax, sweep.traces, "comp", "Compensated rate over the sweep" + note)
         comp_ax.set_xlabel("time since gyro switch-on, h")
         before = (sweep.run.chamber.time_s < 0).any()
         doc.paragraph(f"Residuals low-pass filtered ({c.processing.lowpass.describe()}); table moves and holds "
@@ -309,8 +309,8 @@ def figures(doc: Document, c: ReportContent) -> None:
         doc.heading(f"4+4 orientation test: {orient.run.name}")
         changes = {s: t for s, t in orient.segment_starts_s.items() if s != "warmup"}
         raw_ax, comp_ax = doc.axes(7.4, n=2)
-        plots.residual(raw_ax, orient.curves, "raw", "Raw rate, each orientation change marked", changes)
-        plots.residual(comp_ax, orient.curves, "comp", "Compensated rate" + note, changes)
+        plots.residual(raw_ax, orient.traces, "raw", "Raw rate, each orientation change marked", changes)
+        plots.residual(comp_ax, orient.traces, "comp", "Compensated rate" + note, changes)
         comp_ax.set_xlabel("time since gyro switch-on, h")
         doc.paragraph("Vertical lines: start of each position (N, E, S, W: azimuths, sensitive axis up; "
                       "R0..R270: turns about the sensitive axis). Omega_0 of each position is removed.", size=7)
@@ -331,7 +331,7 @@ def model_page(doc: Document, c: ReportContent, sweep: RunAnalysis) -> None:
     doc.new_page()
     doc.heading("Model comparison")
     (ax,) = doc.axes(4.6)
-    plots.model_comparison(ax, sweep.curves, cmp.sweep_traces)
+    plots.model_comparison(ax, sweep.traces, cmp.sweep_traces)
     runs = [a.run.name for a in c.analyses]
     titles = [_short(c, a) for a in c.analyses]
     rows = [["raw (no model)", *(num(a.evaluation.whole.raw.drift_pp_dph) for a in c.analyses)]]

@@ -133,8 +133,8 @@ def test_apply_names_each_rows_segment_beside_its_number(tmp_path) -> None:
 
 def test_apply_streams_a_csv_to_the_in_memory_result(calibration, csvs, tmp_path, monkeypatch) -> None:
     import compensation as comp
-    from compensation import streamed_apply
-    monkeypatch.setattr(streamed_apply, "BLOCK_ROWS", 4096)
+    from compensation import streamed_residuals
+    monkeypatch.setattr(streamed_residuals, "BLOCK_ROWS", 4096)   # the filtered residuals read back
     monkeypatch.setattr(apply_command, "CSV_BLOCK_ROWS", 3001)   # blocks that do not divide the run
     out = tmp_path / "compensated.csv"
     args = parse("apply", calibration, csvs[1], "--out", out)

@@ -24,6 +24,7 @@ from pypdf import PdfReader
 import compensation as comp
 from bench.cli import main as bench_main
 from bench.exit_codes import of_verdict
+from compensation.inputs import window_of
 from compensation.load import sha256
 from compensation.measurands import RunResidual, SetupUncertainty
 from compensation.uncertainty import probability_above
@@ -246,7 +247,7 @@ def test_the_judged_values_are_the_compensation_packages_measurands_under_the_sp
         if r.name.startswith(LEVELS):
             assert r.measured == abs(rr.level(rr.rows_of(labels[r.name.split(": ")[1]]))(rr.residual))
     drift = next(r for r in passing.requirements if r.name == "compensated drift over the 4+4 run")
-    assert drift.measured == rr.drift_pp(orientation.curves.window)(rr.residual)
+    assert drift.measured == rr.drift_pp(window_of(orientation.run.frame, orientation.excluded))(rr.residual)
     assert drift.measured == orientation.evaluation.whole.compensated.drift_pp_dph   # the table's window row
 
 
@@ -283,7 +284,8 @@ def test_refitting_with_other_options_changes_the_calibration_never_the_raw_valu
     assert [c.value for c in other.calibration.fit.coefficients] != coefficients
     assert [(r.name, r.raw) for r in other.requirements] == [(r.name, r.raw) for r in passing.requirements]
     for a, b in zip(other.analyses, passing.analyses, strict=True):
-        assert np.array_equal(a.curves.raw_lp_dph, b.curves.raw_lp_dph, equal_nan=True)
+        for x, y in zip(a.traces.raw, b.traces.raw, strict=True):
+            assert np.array_equal(x, y, equal_nan=True)
         raw = [json.dumps(w.raw.as_dict()) for w in (a.evaluation.whole, *a.evaluation.segments)]   # NaN-aware
         assert raw == [json.dumps(w.raw.as_dict()) for w in (b.evaluation.whole, *b.evaluation.segments)]
     assert other.processing == passing.processing   # the spec's filter, not the calibration's
