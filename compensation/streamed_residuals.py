@@ -100,7 +100,7 @@ class Residual:
         if not self._whole:
             self.windows[EVERY].add(residual)
         self.windows[WINDOW].add(residual[group == WINDOW_GROUP])
-        for label in dict.fromkeys(seg.tolist()):
+        for label in _in_order(seg):
             if label >= 0:
                 if label not in self.windows:
                     self.windows[label] = self._window()
@@ -110,12 +110,12 @@ class Residual:
         """Close the low-passes: their filtered values become readable (`signals`)."""
         self.signals = {g: lowpass.finish() for g, lowpass in self._lowpasses.items()}
 
-    def add_filtered(self, values: np.ndarray, seg: np.ndarray, in_window: np.ndarray) -> None:
-        """Filtered values of the next valid rows into the windows (drift peak-to-peak)."""
-        self.windows[WINDOW].add_filtered(values[in_window])
-        for label in dict.fromkeys(seg.tolist()):
-            if label >= 0:
-                self.windows[label].add_filtered(values[seg == label])
+    def add_filtered(self, rows: "FilteredRows", values: np.ndarray) -> None:
+        """Filtered values of the next valid rows of one segment into the windows (drift peak-to-peak)."""
+        if rows.in_window:
+            self.windows[WINDOW].add_filtered(values)
+        if rows.segment >= 0:
+            self.windows[rows.segment].add_filtered(values)
 
     def close(self) -> None:
         for lowpass in self._lowpasses.values():
@@ -128,13 +128,13 @@ class Residual:
 
 @dataclass(frozen=True)
 class FilteredRows:
-    """Consecutive valid rows of a run with both residuals low-passed, deg/h."""
+    """Consecutive valid rows of one segment of a run with both residuals low-passed, deg/h."""
 
     time_s: np.ndarray
     raw: np.ndarray
     compensated: np.ndarray
-    segment: np.ndarray
-    in_window: np.ndarray
+    segment: int        # their segment number (NO_SEGMENT: outside segments)
+    in_window: bool
 
 
 class RunResiduals:
@@ -219,7 +219,7 @@ class RunResiduals:
 
     def filtered(self, rows: int | None = None) -> Iterator[FilteredRows]:
         """The valid rows in order, both residuals low-passed (each group on its own), in blocks of at
-        most `rows` (BLOCK_ROWS)."""
+        most `rows` (BLOCK_ROWS), each within one segment."""
         rows = rows or BLOCK_ROWS
         signals = {side: self._sides[side].signals for side in SIDES}
         for start, group, group_start, count, label in self._runs:
@@ -228,7 +228,7 @@ class RunResiduals:
                 values = {side: (signals[side][group].read(group_start + a, group_start + a + n)
                                  if group in signals[side] else np.full(n, np.nan)) for side in SIDES}
                 yield FilteredRows(self._time.read(start + a, start + a + n), values["raw"], values["compensated"],
-                                   np.full(n, label, dtype=np.int64), np.full(n, group == WINDOW_GROUP))
+                                   label, group == WINDOW_GROUP)
 
     def allan(self, side: str) -> AllanDeviation:
         """The overlapping Allan deviation of every valid row's residual (`side`: raw or compensated)."""
@@ -237,7 +237,7 @@ class RunResiduals:
     def _evaluation(self, shape: "_Survey") -> RunEvaluation:
         for rows in self.filtered():
             for side, values in (("raw", rows.raw), ("compensated", rows.compensated)):
-                self._sides[side].add_filtered(values, rows.segment, rows.in_window)
+                self._sides[side].add_filtered(rows, values)
         metrics: dict[str, dict] = {}
         for side in SIDES:
             windows = self._sides[side].windows
@@ -291,6 +291,12 @@ def _residual_pass(blocks: Iterable[pd.DataFrame], processing: Processing, bias_
         group = np.where(shape.in_window(seg), WINDOW_GROUP, OUTSIDE_GROUP)
         out.add(column(block, "time_s")[mask], residuals, seg, group)
     return omega0
+
+
+def _in_order(seg: np.ndarray) -> list[int]:
+    """The segment numbers of `seg` in the order they first appear."""
+    labels, first = np.unique(seg, return_index=True)
+    return labels[np.argsort(first)].tolist()
 
 
 class _Survey:

@@ -132,8 +132,8 @@ def _window_drift(a: RunAnalysis, fit: comp.Fit, processing: comp.Processing,
     with RunResiduals(FrameBlocks(a.run.frame), fit, processing, a.excluded, measured=False) as r:
         traced = StreamedTrace(r.valid_rows, r.dt_s) if trace else None
         for block in r.filtered():
-            window = block.compensated[block.in_window]
-            if len(window):
+            if block.in_window and len(block.compensated):
+                window = block.compensated
                 low, high, rows = min(low, float(window.min())), max(high, float(window.max())), rows + len(window)
             if traced is not None:
                 traced.add(block.time_s, block.compensated)

@@ -49,8 +49,11 @@ def in_memory(frame, fit, processing, excluded):
 
 def read_back(r: RunResiduals, rows: int):
     blocks = list(r.filtered(rows))
-    return {key: np.concatenate([getattr(b, key) for b in blocks])
-            for key in ("time_s", "raw", "compensated", "segment", "in_window")}
+    assert all(len(b.time_s) <= rows for b in blocks)
+    out = {key: np.concatenate([getattr(b, key) for b in blocks]) for key in ("time_s", "raw", "compensated")}
+    out["segment"] = np.concatenate([np.full(len(b.time_s), b.segment) for b in blocks])
+    out["in_window"] = np.concatenate([np.full(len(b.time_s), b.in_window) for b in blocks])
+    return out
 
 
 def close(got, want, what):
