@@ -1,8 +1,9 @@
-"""What every streamed pass over a run needs first, read block by block: its shape (rows, nominal
-time steps, time span, segment names) and its model inputs' low-passes, kept on disk.
+"""What every streamed pass over a run needs first, read block by block: its shape (nominal time
+step, time span) and its model inputs' low-passes, kept on disk.
 
-Shared by `bench apply` (compensation.streamed_apply) and the fit's stack (compensation.stack):
-both must see the same inputs as the in-memory `model_inputs`.
+Shared by the streamed residuals (compensation.streamed_residuals: `bench apply`, the report's
+analysis) and the fit's stack (compensation.stack): all must see the same inputs as the in-memory
+`model_inputs`.
 """
 
 from collections.abc import Iterable, Iterator
@@ -12,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from compensation.inputs import Processing, valid_rows
+from compensation.inputs import Processing
 from compensation.models import ModelInputs
 from compensation.streamed_lowpass import FilteredSignal, StreamedLowPass
 from compensation.time_steps import TimeSteps
@@ -36,29 +37,41 @@ class FrameBlocks:
 
 @dataclass(frozen=True)
 class RunShape:
-    rows: int
     dt_s: float          # nominal step of all rows (the temperatures' filters)
-    valid_dt_s: float    # nominal step of the valid rows (the residuals' filters); NaN under two of them
     span_s: float        # time span of all rows (ptp of time_s)
-    labels: dict         # segment number -> name
+
+
+class RowSurvey:
+    """Every row's time steps and time span, taken block by block; each block is checked for the
+    temperature columns `processing` makes model inputs of (None: no model inputs)."""
+
+    def __init__(self, processing: Processing | None):
+        self._processing = processing
+        self.steps = TimeSteps()
+        self._first_s, self._last_s = np.inf, -np.inf
+
+    def add(self, block: pd.DataFrame) -> np.ndarray:
+        """The next block; returns its time stamps."""
+        if self._processing is not None:
+            check_temperatures(block, self._processing)
+        time_s = column(block, "time_s")
+        self.steps.add(time_s)
+        if np.isfinite(time_s).any():
+            self._first_s = min(self._first_s, float(np.nanmin(time_s)))
+            self._last_s = max(self._last_s, float(np.nanmax(time_s)))
+        return time_s
+
+    def shape(self) -> RunShape:
+        return RunShape(nominal_step(self.steps.median(positive_only=True)), self._last_s - self._first_s)
 
 
 def survey(blocks: Iterable[pd.DataFrame], processing: Processing) -> RunShape:
-    """One pass over the run: its time steps, span and segment names; a missing temperature column
-    (or, for a CSV, a bad cell) is refused here, before anything is computed or written."""
-    every, valid = TimeSteps(), TimeSteps()
-    labels: dict = {}
-    first_s, last_s = np.inf, -np.inf
+    """One pass over the run: its time steps and span; a missing temperature column (or, for a CSV, a
+    bad cell) is refused here, before anything is computed or written."""
+    rows = RowSurvey(processing)
     for block in blocks:
-        check_temperatures(block, processing)
-        time_s = column(block, "time_s")
-        every.add(time_s)
-        valid.add(time_s[valid_rows(block)])
-        if np.isfinite(time_s).any():
-            first_s, last_s = min(first_s, float(np.nanmin(time_s))), max(last_s, float(np.nanmax(time_s)))
-        labels = block.attrs.get("segment_labels", labels)
-    return RunShape(every.rows, nominal_step(every.median(positive_only=True)), valid.median(positive_only=True),
-                    last_s - first_s, labels)
+        rows.add(block)
+    return rows.shape()
 
 
 def check_temperatures(block: pd.DataFrame, processing: Processing) -> None:

@@ -5,8 +5,9 @@ The raw (rate - Omega_0) and compensated (rate - Omega_0 - B_TC) residuals of th
 low-passed in groups filtered apart (the report: the window and the rows outside it, so excluded
 data never leaks into the window; `bench apply`: all valid rows as one), and measured in windows:
 every valid row (its Allan deviation), the window, and each segment. The results equal the
-in-memory analysis (reports.analysis before it streamed, compensation.evaluate): filtered values bit
-for bit, Allan deviations and means to rounding (blockwise sums, tests/test_streamed_residuals.py).
+in-memory functions' on the whole run (compensation.evaluate, inputs.filtered, allan.oadev):
+filtered values bit for bit where Omega_0 is given (a per-segment Omega_0 is a blockwise mean, equal
+to rounding), Allan deviations and metrics to rounding (tests/test_streamed_residuals.py).
 """
 
 import tempfile
@@ -26,7 +27,7 @@ from compensation.fit import Fit
 from compensation.inputs import Processing, segments, valid_rows
 from compensation.load import LoadWarning
 from compensation.row_file import RowFile
-from compensation.streamed_inputs import BLOCK_ROWS, FilteredInputs, check_temperatures, column, nominal_step
+from compensation.streamed_inputs import BLOCK_ROWS, FilteredInputs, RowSurvey, column, nominal_step
 from compensation.streamed_lowpass import FilteredSignal, StreamedLowPass
 from compensation.streamed_window import StreamedWindow
 from compensation.time_steps import TimeSteps
@@ -51,12 +52,17 @@ def bias_pass(blocks: Iterable[pd.DataFrame], fit: Fit | None, inputs: FilteredI
             continue
         rate, mask, seg = column(block, "rate_dph"), valid_rows(block), segments(block)
         for side, values in zip(SIDES, (rate, rate - bias), strict=True):
-            for label in np.unique(seg[mask]):
-                use = mask & (seg == label)
-                total = sums[side].setdefault(int(label), [0.0, 0])
-                total[0] += float(values[use].sum())
-                total[1] += int(use.sum())
+            _sum_by_segment(sums[side], values[mask], seg[mask])
     return sums
+
+
+def _sum_by_segment(totals: dict[int, list[float]], values: np.ndarray, seg: np.ndarray) -> None:
+    """Add `values` to the [sum, count] of their segment numbers `seg`."""
+    for label in np.unique(seg):
+        use = seg == label
+        total = totals.setdefault(int(label), [0.0, 0])
+        total[0] += float(values[use].sum())
+        total[1] += int(use.sum())
 
 
 def reference(block: pd.DataFrame, processing: Processing, side_sums: dict[int, list[float]]) -> np.ndarray:
@@ -131,7 +137,7 @@ class FilteredRows:
     """Consecutive valid rows of one segment of a run with both residuals low-passed, deg/h."""
 
     time_s: np.ndarray
-    raw: np.ndarray
+    raw: np.ndarray | None   # None: not measured (RunResiduals(measured=False))
     compensated: np.ndarray
     segment: int        # their segment number (NO_SEGMENT: outside segments)
     in_window: bool
@@ -142,11 +148,12 @@ class RunResiduals:
     segment's and every valid row's metrics, Omega_0 and coverage per segment, and the filtered rows
     read back in blocks (`filtered()`) for figures.
 
-    `blocks`: the run's row blocks, re-iterable (read five times). `excluded`: segment labels left
-    out of the window (the report), filtered apart from it; None: the window is every valid row, in
-    or out of a segment (`bench apply`'s whole run). `write`: given each block's output rows
-    (compensation.apply.compensated_table) as they are made. `measured=False` skips the metric
-    windows (a drift and a trace only: the report's model comparison)."""
+    `blocks`: the run's row blocks, re-iterable (read four times; three without a fit). `excluded`:
+    segment labels left out of the window (the report), filtered apart from it; None: the window is
+    every valid row, in or out of a segment (`bench apply`'s whole run). `write`: given each block's
+    output rows (compensation.apply.compensated_table) as they are made. `measured=False`: the
+    compensated residual's filtered rows only, no metric windows and no raw side (`raw` is None in
+    `filtered()`: the report's model comparison reads a drift and a trace)."""
 
     def __init__(self, blocks: Iterable[pd.DataFrame], fit: Fit | None, processing: Processing,
                  excluded: tuple[str, ...] | None = (), *, name: str = "", measured: bool = True,
@@ -176,19 +183,18 @@ class RunResiduals:
         if fit is None:
             sums = bias_pass(blocks, None, None, bias_tc, per_segment)
         else:
-            with FilteredInputs(blocks, fit.processing, nominal_step(shape.every.median(positive_only=True)),
-                                workdir) as inputs:
+            with FilteredInputs(blocks, fit.processing, shape.every.shape().dt_s, workdir) as inputs:
                 sums = bias_pass(blocks, fit, inputs, bias_tc, per_segment)
         group_dt = {g: nominal_step(steps.median(positive_only=True))
                     for g, steps in shape.groups.items() if steps.rows > 1}
         self._sides = {side: self._file(Residual(processing.lowpass, group_dt, self.dt_s, workdir, measured,
-                                                 whole=shape.whole)) for side in SIDES}
+                                                 whole=shape.whole)) for side in (SIDES if measured else SIDES[1:])}
         self._time = self._file(RowFile(workdir, "time-"))
         self._runs: list[list[int]] = []   # [valid row, group, group row, rows, segment] of consecutive rows
         self._group_rows = {OUTSIDE_GROUP: 0, WINDOW_GROUP: 0}
         omega0 = _residual_pass(blocks, processing, bias_tc, sums, shape, self, write)
         # NaN where a segment's valid rows have no Omega_0 (as nanmean of none)
-        self.omega0_by_segment = {label: omega0[n][0] / omega0[n][1] if omega0[n][1] else np.nan
+        self.omega0_by_segment = {label: omega0[n][0] / omega0[n][1] if n in omega0 else np.nan
                                   for n, label in self.labels.items() if shape.valid_counts.get(n)}
         for side in self._sides.values():
             side.finish()
@@ -200,8 +206,8 @@ class RunResiduals:
 
     def add(self, time_s: np.ndarray, residuals: dict[str, np.ndarray], seg: np.ndarray, group: np.ndarray) -> None:
         """The next valid rows (from the residual pass)."""
-        for side, residual in residuals.items():
-            self._sides[side].add(time_s, residual, seg, group)
+        for side, residual in self._sides.items():
+            residual.add(time_s, residuals[side], seg, group)
         valid_row = len(self._time)
         self._time.append(time_s)
         if not len(seg):
@@ -221,13 +227,13 @@ class RunResiduals:
         """The valid rows in order, both residuals low-passed (each group on its own), in blocks of at
         most `rows` (BLOCK_ROWS), each within one segment."""
         rows = rows or BLOCK_ROWS
-        signals = {side: self._sides[side].signals for side in SIDES}
+        signals = {side: residual.signals for side, residual in self._sides.items()}
         for start, group, group_start, count, label in self._runs:
             for a in range(0, count, rows):
                 n = min(rows, count - a)
-                values = {side: (signals[side][group].read(group_start + a, group_start + a + n)
-                                 if group in signals[side] else np.full(n, np.nan)) for side in SIDES}
-                yield FilteredRows(self._time.read(start + a, start + a + n), values["raw"], values["compensated"],
+                values = {side: (signal[group].read(group_start + a, group_start + a + n)
+                                 if group in signal else np.full(n, np.nan)) for side, signal in signals.items()}
+                yield FilteredRows(self._time.read(start + a, start + a + n), values.get("raw"), values["compensated"],
                                    label, group == WINDOW_GROUP)
 
     def allan(self, side: str) -> AllanDeviation:
@@ -283,11 +289,8 @@ def _residual_pass(blocks: Iterable[pd.DataFrame], processing: Processing, bias_
         residuals = {"raw": (rate - reference(block, processing, sums["raw"]))[mask],
                      "compensated": (rate - comp_reference - bias)[mask]}
         seg, comp_reference = seg[mask], comp_reference[mask]
-        for label in np.unique(seg):
-            values = comp_reference[(seg == label) & np.isfinite(comp_reference)]
-            total = omega0.setdefault(int(label), [0.0, 0])
-            total[0] += float(values.sum())
-            total[1] += len(values)
+        known = np.isfinite(comp_reference)
+        _sum_by_segment(omega0, comp_reference[known], seg[known])
         group = np.where(shape.in_window(seg), WINDOW_GROUP, OUTSIDE_GROUP)
         out.add(column(block, "time_s")[mask], residuals, seg, group)
     return omega0
@@ -307,7 +310,7 @@ class _Survey:
     def __init__(self, blocks: Iterable[pd.DataFrame], excluded: tuple[str, ...] | None,
                  inputs: Processing | None):
         self.whole = excluded is None
-        self.every, self.valid = TimeSteps(), TimeSteps()
+        self.every, self.valid = RowSurvey(inputs), TimeSteps()
         self.groups = {OUTSIDE_GROUP: TimeSteps(), WINDOW_GROUP: TimeSteps()}
         self.labels: dict[int, str] = {}
         self._starts: dict[int, float] = {}
@@ -316,15 +319,13 @@ class _Survey:
         left_out = None
         self.left_out = np.zeros(0, dtype=np.int64)
         for block in blocks:
-            if inputs is not None:
-                check_temperatures(block, inputs)
+            time_s = self.every.add(block)
             if left_out is None:
                 self.labels = {int(k): str(v) for k, v in block.attrs.get("segment_labels", {}).items()}
                 left_out = np.array([n for n, label in self.labels.items() if label in (excluded or ())],
                                     dtype=np.int64)
                 self.left_out = left_out
-            time_s, seg, mask = column(block, "time_s"), segments(block), valid_rows(block)
-            self.every.add(time_s)
+            seg, mask = segments(block), valid_rows(block)
             for label in np.unique(seg):
                 if label not in self._starts:
                     self._starts[int(label)] = float(time_s[np.argmax(seg == label)])

@@ -17,6 +17,23 @@ from compensation.metrics import NO_METRICS, ResidualMetrics, averaging_rows, st
 from compensation.row_file import CHUNK_ROWS, RowFile
 
 
+class PeakToPeak:
+    """np.ptp of values given block by block: a NaN among them makes it NaN, as np.ptp; NaN for none."""
+
+    def __init__(self) -> None:
+        self._low, self._high, self.rows = np.inf, -np.inf, 0
+
+    def add(self, values: np.ndarray) -> None:
+        if len(values):
+            self._low = np.minimum(self._low, values.min())
+            self._high = np.maximum(self._high, values.max())
+            self.rows += len(values)
+
+    @property
+    def value(self) -> float:
+        return float(self._high - self._low) if self.rows else float("nan")
+
+
 class StreamedWindow:
     """One window (a whole run or a segment) of one residual (raw or compensated)."""
 
@@ -28,8 +45,7 @@ class StreamedWindow:
         self._pending = np.zeros(0)     # rows of an unfinished 100 s average
         self._means: list[np.ndarray] = []
         self._total = 0.0
-        self._low = np.inf
-        self._high = -np.inf
+        self.drift = PeakToPeak()
         self._allan: AllanDeviation | None = None
 
     def add(self, residual: np.ndarray) -> None:
@@ -43,16 +59,14 @@ class StreamedWindow:
 
     def add_filtered(self, filtered: np.ndarray) -> None:
         """The window's next low-pass-filtered residual rows (for the drift's peak-to-peak)."""
-        if len(filtered):
-            self._low = np.minimum(self._low, filtered.min())
-            self._high = np.maximum(self._high, filtered.max())
+        self.drift.add(filtered)
 
     def metrics(self) -> ResidualMetrics:
         """The window's metrics, as residual_metrics gives them for the whole residual at once."""
         rows = len(self._residual)
         if rows == 0:
             return NO_METRICS
-        return window_metrics(float(self._high - self._low), stability_of_means(np.concatenate(self._means)),
+        return window_metrics(self.drift.value, stability_of_means(np.concatenate(self._means)),
                               self.allan(), rows * self._dt_s)
 
     def allan(self) -> AllanDeviation:
@@ -60,12 +74,11 @@ class StreamedWindow:
         the residual's file is removed after."""
         if self._allan is None:
             try:
-                phase = self._phase() if len(self._residual) else np.zeros(1)
+                phase = self._phase()
                 try:
                     self._allan = phase_oadev(phase, 1.0 / self._dt_s)
                 finally:
-                    if isinstance(phase, RowFile):
-                        phase.close()
+                    phase.close()
             finally:
                 self._residual.close()
         return self._allan

@@ -11,7 +11,6 @@ is the one the verdict was measured on. The only fits made here are the model co
 report says they are refits on the sweep, not the calibration under test.
 """
 
-import math
 import warnings
 from dataclasses import dataclass
 
@@ -24,6 +23,7 @@ from compensation.noise_model import NoiseFit, NoiseFitError, fit_noise
 from compensation.schema import META_GYRO
 from compensation.streamed_inputs import FrameBlocks
 from compensation.streamed_residuals import RunResiduals
+from compensation.streamed_window import PeakToPeak
 from reports.decimate import StreamedTrace
 from reports.runs import Run
 
@@ -128,13 +128,12 @@ def _window_drift(a: RunAnalysis, fit: comp.Fit, processing: comp.Processing,
                   trace: bool) -> tuple[float, tuple[np.ndarray, np.ndarray] | None]:
     """drift_pp_dph as the metrics table reads it (peak-to-peak of the filtered compensated residual
     over the window; NaN without one) of the analysed run under `fit`, and its trace if asked."""
-    low, high, rows = math.inf, -math.inf, 0
+    drift = PeakToPeak()
     with RunResiduals(FrameBlocks(a.run.frame), fit, processing, a.excluded, measured=False) as r:
         traced = StreamedTrace(r.valid_rows, r.dt_s) if trace else None
         for block in r.filtered():
-            if block.in_window and len(block.compensated):
-                window = block.compensated
-                low, high, rows = min(low, float(window.min())), max(high, float(window.max())), rows + len(window)
+            if block.in_window:
+                drift.add(block.compensated)
             if traced is not None:
                 traced.add(block.time_s, block.compensated)
-    return (high - low if rows else math.nan), (traced.hours() if traced is not None else None)
+    return drift.value, (traced.hours() if traced is not None else None)

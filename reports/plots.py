@@ -1,10 +1,9 @@
 """The report's figures, each drawn into axes the page layout hands out (vector output).
 
-Residuals are drawn as the analysis' traces of the low-pass-filtered curves the drift metric is read
-from: thinned to about decimate.MAX_POINTS per line for a compact vector PDF by each bin's least and
-greatest value
-(reports/decimate.py: a peak the drift is read from stays on the plot), and broken (NaN) at gaps
-such as table moves so no line is drawn across an excluded span.
+Residuals are drawn from the analysis' traces of the low-pass-filtered curves the drift metric is
+read from: thinned to about decimate.MAX_POINTS per line for a compact vector PDF by each bin's least
+and greatest value (reports/decimate.py: a peak the drift is read from stays on the plot), and broken
+(NaN) at gaps such as table moves so no line is drawn across an excluded span.
 """
 
 import numpy as np

@@ -7,6 +7,7 @@ their text is what the PDF would carry); a few tests write real PDFs and read th
 pypdf (pages, text, plots, the `bench report` exit status and summary).
 """
 
+import dataclasses
 import json
 import math
 import re
@@ -24,11 +25,11 @@ from pypdf import PdfReader
 import compensation as comp
 from bench.cli import main as bench_main
 from bench.exit_codes import of_verdict
-from compensation.inputs import window_of
+from compensation.inputs import valid_rows, window_of
 from compensation.load import sha256
 from compensation.measurands import RunResidual, SetupUncertainty
 from compensation.uncertainty import probability_above
-from reports import sections
+from reports import analysis, sections
 from reports.acceptance import ReportInputError, build_content, read_inputs, write_report
 from reports.content import ReportContent
 from reports.pdf import STYLE, Document
@@ -249,6 +250,28 @@ def test_the_judged_values_are_the_compensation_packages_measurands_under_the_sp
     drift = next(r for r in passing.requirements if r.name == "compensated drift over the 4+4 run")
     assert drift.measured == rr.drift_pp(window_of(orientation.run.frame, orientation.excluded))(rr.residual)
     assert drift.measured == orientation.evaluation.whole.compensated.drift_pp_dph   # the table's window row
+
+
+def test_an_unknown_omega0_in_the_window_leaves_every_models_drift_unmeasured(passing):
+    """NaN Omega_0 on valid rows (a resumed run whose first file has no table read-back): the run's own
+    drift is NaN, and so is each refitted model's in the comparison, not a drift over the other dwells."""
+    sweep = next(a for a in passing.analyses if "sweep" in a.run.acceptance)
+    orientation = next(a for a in passing.analyses if "orientation" in a.run.acceptance)
+    frame = orientation.run.frame.copy()
+    first = int(np.flatnonzero(window_of(frame, orientation.excluded))[0])
+    frame.loc[np.flatnonzero(valid_rows(frame))[first:first + 200], "omega0_dph"] = np.nan
+    run = dataclasses.replace(orientation.run, frame=frame)
+    spec = passing.unit_type.measurand
+    hole = analysis.analyse_run(run, passing.calibration.fit, spec.processing, orientation.excluded)
+    assert math.isnan(hole.evaluation.whole.compensated.drift_pp_dph)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        compared = analysis.compare_models([sweep.run], (sweep, hole), passing.calibration.fit.processing,
+                                           spec.processing)
+    assert compared.fits
+    for model in compared.fits:
+        assert math.isnan(compared.drift_by_run[model][run.name])
+        assert math.isfinite(compared.drift_by_run[model][sweep.run.name])
 
 
 def test_same_inputs_give_the_same_report(inputs, passing, passing_text):
