@@ -35,7 +35,6 @@ from mcap.records import (
     Footer,
     Header,
     Message,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
@@ -54,6 +53,9 @@ _RELEASE_BYTES = 16 << 20   # mapped file bytes read before they are handed back
 _DONTNEED = getattr(mmap, "MADV_DONTNEED", None)   # Linux and the BSDs; elsewhere pages stay mapped
 _RECORD_HEAD = struct.Struct("<BQ")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")   # channel_id, sequence, log_time, publish_time
+_MESSAGE_FIELDS = np.dtype([("channel_id", "<u2"), ("sequence", "<u4"), ("log_time", "<u8"),
+                            ("publish_time", "<u8")])   # the same head, packed (22 bytes)
+_MESSAGE = int(Opcode.MESSAGE)   # a plain int: compared once per record of every chunk
 # The records each part of a file may hold: messages only inside chunks (the recorder writes no others).
 _DATA_RECORDS = {op: RECORDS[op] for op in (Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK,
                                              Opcode.MESSAGE_INDEX, Opcode.ATTACHMENT, Opcode.METADATA,
@@ -141,39 +143,89 @@ def _parse(allowed: dict, opcode: int, body: bytes):
     return record
 
 
-def _message_index(body: bytes) -> MessageIndex:
+def _message_index(body: bytes) -> "_ChannelIndex":
     """A message index, its (log time, offset) pairs unpacked at once (one index per channel and chunk)."""
     if len(body) < 6:
         raise _Bad(f"message_index record is {len(body)} bytes, shorter than its head")
     channel_id, records_length = struct.unpack_from("<HI", body)
     if records_length != len(body) - 6 or records_length % 16:
         raise _Bad(f"message_index record is {len(body)} bytes, its entries {records_length}")
-    pairs = np.frombuffer(body, "<u8", offset=6).reshape(-1, 2).tolist()
-    return MessageIndex(channel_id, [(t, offset) for t, offset in pairs])
+    return _ChannelIndex(channel_id, _sorted_pairs(np.frombuffer(body, "<u8", offset=6).reshape(-1, 2)))
 
 
-def _chunk_records(data: bytes) -> tuple[list[tuple[int, Message]], list[Schema | Channel]]:
-    """The messages (with their offsets) and the schema and channel records of a chunk's data whose
-    CRC checked out. A message's fixed 22-byte head is unpacked in one call rather than through
-    mcap's stream reader, field by field: at 2 kHz a recording holds millions of messages."""
-    messages, defined, pos = [], [], 0
-    while pos < len(data):
-        if pos + _HEAD > len(data):
-            raise _Bad(f"a record header at {pos} inside runs past its end ({len(data)})")
-        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
-        body, end = pos + _HEAD, pos + _HEAD + length
-        if end > len(data):
-            raise _Bad(f"a record of {length} bytes at {pos} inside runs past its end ({len(data)})")
-        if opcode == Opcode.MESSAGE:
+def _sorted_pairs(pairs: np.ndarray) -> np.ndarray:
+    """(log time, offset) rows in the order sorted() gives their tuples."""
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+@dataclass(frozen=True)
+class _ChannelIndex:
+    """A message index record: its channel and its (log time, offset) pairs, sorted."""
+
+    channel_id: int
+    pairs: np.ndarray   # shape (entries, 2), uint64
+
+
+class _ChunkMessages:
+    """A checked chunk's messages as columns: record offset in the chunk's data, the fixed head's
+    fields and the record's end. A Message object is made only for a message handed on, and a
+    channel's (log time, offset) pairs are sorted once for its message index."""
+
+    def __init__(self, data: bytes, starts: list[int], ends: list[int]):
+        self.data = data
+        self.inner = np.array(starts, dtype=np.uint64)
+        self.end = np.array(ends, dtype=np.int64)
+        heads = np.frombuffer(data, np.uint8)[self.inner.astype(np.int64)[:, None] + _HEAD
+                                              + np.arange(_MESSAGE_HEAD.size)]
+        fields = np.ascontiguousarray(heads).view(_MESSAGE_FIELDS)[:, 0] if len(starts) else \
+            np.zeros(0, _MESSAGE_FIELDS)
+        self.channel_id, self.sequence = fields["channel_id"], fields["sequence"]
+        self.log_time, self.publish_time = fields["log_time"], fields["publish_time"]
+        self._held: dict[int, np.ndarray] | None = None
+
+    def held(self, channel_id: int) -> np.ndarray:
+        """The channel's (log time, offset) pairs, sorted, as its message index must list them."""
+        if self._held is None:
+            order = np.lexsort((self.inner, self.log_time, self.channel_id))
+            channels = self.channel_id[order]
+            pairs = np.column_stack((self.log_time[order], self.inner[order]))
+            firsts = np.flatnonzero(np.r_[True, channels[1:] != channels[:-1]]) if len(order) else []
+            bounds = [*firsts, len(order)]
+            self._held = {int(channels[a]): pairs[a:b] for a, b in zip(bounds, bounds[1:], strict=False)}
+        return self._held.get(channel_id, np.zeros((0, 2), np.uint64))
+
+    def messages(self, rows: np.ndarray | slice = slice(None)) -> Iterator[Message]:
+        """The messages at `rows`, in chunk order."""
+        data = self.data
+        for channel_id, sequence, log_time, publish_time, start, end in zip(
+                self.channel_id[rows].tolist(), self.sequence[rows].tolist(), self.log_time[rows].tolist(),
+                self.publish_time[rows].tolist(), self.inner[rows].tolist(), self.end[rows].tolist(), strict=True):
+            yield Message(channel_id=channel_id, log_time=log_time, publish_time=publish_time, sequence=sequence,
+                          data=data[start + _HEAD + _MESSAGE_HEAD.size:end])
+
+
+def _chunk_records(data: bytes) -> tuple[_ChunkMessages, list[Schema | Channel]]:
+    """The messages and the schema and channel records of a chunk's data whose CRC checked out. The
+    walk only frames records; the messages' fixed 22-byte heads are unpacked for the whole chunk at
+    once: a long recording holds millions of messages."""
+    starts, ends, defined, pos, size = [], [], [], 0, len(data)
+    unpack = _RECORD_HEAD.unpack_from
+    while pos < size:
+        if pos + _HEAD > size:
+            raise _Bad(f"a record header at {pos} inside runs past its end ({size})")
+        opcode, length = unpack(data, pos)
+        end = pos + _HEAD + length
+        if end > size:
+            raise _Bad(f"a record of {length} bytes at {pos} inside runs past its end ({size})")
+        if opcode == _MESSAGE:
             if length < _MESSAGE_HEAD.size:
                 raise _Bad(f"a message record at {pos} inside is {length} bytes, shorter than its head")
-            channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(data, body)
-            messages.append((pos, Message(channel_id=channel_id, log_time=log_time, publish_time=publish_time,
-                                          sequence=sequence, data=data[body + _MESSAGE_HEAD.size:end])))
+            starts.append(pos)
+            ends.append(end)
         elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
-            defined.append(_parse(_DATA_RECORDS, opcode, data[body:end]))
+            defined.append(_parse(_DATA_RECORDS, opcode, data[pos + _HEAD:end]))
         pos = end
-    return messages, defined
+    return _ChunkMessages(data, starts, ends), defined
 
 
 @dataclass(frozen=True)
@@ -328,7 +380,7 @@ class RecordingReader:
                 if isinstance(record, Chunk):
                     last = self._open(pos, record, frame_end)
                     yield from self._messages_of(last)
-                elif isinstance(record, MessageIndex):
+                elif isinstance(record, _ChannelIndex):
                     self._check_index(pos, frame_end, record, last)
                     pos = frame_end
                     continue
@@ -365,9 +417,8 @@ class RecordingReader:
         if known.setdefault(record.id, record) != record:
             raise _Bad(f"a second, different {type(record).__name__.lower()} record with id {record.id}")
 
-    def _open(self, pos: int, chunk: Chunk, frame_end: int) -> list[tuple[int, Message]]:
-        """The chunk's messages with their offsets in its uncompressed data, once its size, CRC and
-        inner records check out."""
+    def _open(self, pos: int, chunk: Chunk, frame_end: int) -> _ChunkMessages:
+        """The chunk's messages, once its size, CRC and inner records check out."""
         if chunk.compression not in COMPRESSIONS or chunk.uncompressed_size > _MAX_CHUNK_BYTES:
             raise _Bad(f"chunk header names compression {chunk.compression[:16]!r} and "
                        f"{chunk.uncompressed_size} bytes", frame_end, chunk)
@@ -394,10 +445,13 @@ class RecordingReader:
         self._good_chunks.append(_GoodChunk(pos, chunk.message_start_time, chunk.message_end_time))
         return messages
 
-    def _messages_of(self, chunk: list[tuple[int, Message]]) -> Iterator[Message]:
-        for _, message in chunk:
-            if message.channel_id in self.channels or self._name_by_contract(message.channel_id):
-                yield message
+    def _messages_of(self, chunk: _ChunkMessages) -> Iterator[Message]:
+        if all(c in self.channels for c in np.unique(chunk.channel_id).tolist()):
+            yield from chunk.messages()   # every channel defined: none to name or leave out
+            return
+        for row, channel_id in enumerate(chunk.channel_id.tolist()):
+            if channel_id in self.channels or self._name_by_contract(channel_id):
+                yield from chunk.messages(slice(row, row + 1))
             else:
                 self.unattributed += 1
 
@@ -416,14 +470,12 @@ class RecordingReader:
         self.named_by_contract.append(topic)
         return True
 
-    def _check_index(self, pos: int, end: int, index: MessageIndex, chunk: list[tuple[int, Message]] | None) -> None:
+    def _check_index(self, pos: int, end: int, index: _ChannelIndex, chunk: _ChunkMessages | None) -> None:
         """A message index must list exactly its channel's messages of the chunk before it (one after
         a damaged chunk belongs to that chunk's loss)."""
         if chunk is None:
             return
-        listed = sorted(index.records)
-        held = sorted((m.log_time, inner) for inner, m in chunk if m.channel_id == index.channel_id)
-        if listed != held:
+        if not np.array_equal(index.pairs, chunk.held(index.channel_id)):
             self._add(DamagedSpan(pos, end, f"message index of channel {index.channel_id} does not match its "
                                   "chunk (the chunk checks out)", "nothing"))
 
