@@ -493,6 +493,7 @@ class _Recording:
 
 _TOPICS_READ = {"/gyro/temperature", "/table/state", "/bench/events", "/chamber/state",
                 "/logger/temperatures"}   # JSON, besides samples
+_SAMPLES = "/gyro/samples"
 
 
 def _read_file(path: Path, rec: _Recording) -> None:
@@ -505,10 +506,10 @@ def _read_file(path: Path, rec: _Recording) -> None:
         raise LoadError(f"{path}: cannot read the recording: {e.strerror or e}") from e
     messages = 0
     with reader:
-        for record in reader.records():
+        for record in reader.records(topics=_TOPICS_READ | {_SAMPLES}):
             if isinstance(record, Message):
                 channel = reader.channels[record.channel_id]
-                if channel.topic == "/gyro/samples":
+                if channel.topic == _SAMPLES:
                     rec.take_block(_sample_block(path, channel.message_encoding, record))
                     messages += 1
                 elif channel.topic in _TOPICS_READ:

@@ -14,7 +14,7 @@ import io
 import mmap
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -366,8 +366,10 @@ class RecordingReader:
 
     # --- the data section ------------------------------------------------------------------------
 
-    def records(self) -> Iterator[Metadata | Attachment | Message]:
-        """Metadata, attachments and messages in file order; see the class docstring."""
+    def records(self, topics: Collection[str] | None = None) -> Iterator[Metadata | Attachment | Message]:
+        """Metadata, attachments and messages in file order; see the class docstring. With `topics`, only
+        the messages on those topics: the others are checked alike but never made into Message objects
+        (a recording's /gyro/rate alone is millions of messages the loader does not read)."""
         pos, last = len(MAGIC), None
         seen_metadata: set[int] = set()
         seen_attachments: set[int] = set()
@@ -379,7 +381,7 @@ class RecordingReader:
                 record = _parse(_DATA_RECORDS, opcode, body)
                 if isinstance(record, Chunk):
                     last = self._open(pos, record, frame_end)
-                    yield from self._messages_of(last)
+                    yield from self._messages_of(last, topics)
                 elif isinstance(record, _ChannelIndex):
                     self._check_index(pos, frame_end, record, last)
                     pos = frame_end
@@ -445,15 +447,19 @@ class RecordingReader:
         self._good_chunks.append(_GoodChunk(pos, chunk.message_start_time, chunk.message_end_time))
         return messages
 
-    def _messages_of(self, chunk: _ChunkMessages) -> Iterator[Message]:
-        if all(c in self.channels for c in np.unique(chunk.channel_id).tolist()):
-            yield from chunk.messages()   # every channel defined: none to name or leave out
+    def _messages_of(self, chunk: _ChunkMessages, topics: Collection[str] | None) -> Iterator[Message]:
+        """The chunk's messages on `topics` (all when None); every message is attributed to its channel
+        (or counted as unattributed) whatever its topic, in chunk order."""
+        present = np.flatnonzero(np.bincount(chunk.channel_id)).tolist()   # sorted, as np.unique but cheap
+        if all(c in self.channels for c in present):   # every channel defined: none to name or leave out
+            wanted = [c for c in present if topics is None or self.channels[c].topic in topics]
+            yield from chunk.messages(slice(None) if wanted == present else np.isin(chunk.channel_id, wanted))
             return
         for row, channel_id in enumerate(chunk.channel_id.tolist()):
-            if channel_id in self.channels or self._name_by_contract(channel_id):
-                yield from chunk.messages(slice(row, row + 1))
-            else:
+            if not (channel_id in self.channels or self._name_by_contract(channel_id)):
                 self.unattributed += 1
+            elif topics is None or self.channels[channel_id].topic in topics:
+                yield from chunk.messages(slice(row, row + 1))
 
     def _name_by_contract(self, channel_id: int) -> bool:
         """Define a channel of the recorder's files from the recording contract (compensation/schema.py)

@@ -287,14 +287,14 @@ def flipped(sweep: dict, folder: Path, case: int) -> Path:
     return run
 
 
-def read_back(path: Path):
+def read_back(path: Path, topics: set[str] | None = None):
     """Messages as (topic, log time, data), metadata and the reader (its damage, its cut)."""
     from mcap.records import Message, Metadata
 
     from compensation.recording_reader import RecordingReader
     with RecordingReader(path) as reader:
         messages, metadata = [], {}
-        for record in reader.records():
+        for record in reader.records(topics):
             if isinstance(record, Message):
                 messages.append((reader.channels[record.channel_id].topic, record.log_time, record.data))
             elif isinstance(record, Metadata):
@@ -320,6 +320,20 @@ def test_a_bit_flip_is_reported_with_the_span_holding_it_or_is_harmless(sweep, t
         assert any(d.first_byte <= offset < d.end_byte for d in reader.damage), [d.describe() for d in reader.damage]
     else:
         assert messages == [m for _, _, ms in sweep["chunks"] for m in ms] and metadata == original_metadata
+
+
+def reading_findings(reader) -> tuple:
+    return reader.damage, reader.cut, reader.unattributed, reader.named_by_contract, reader.channels
+
+
+@pytest.mark.parametrize("case", range(FLIPS + CUTS))
+def test_reading_some_topics_gives_their_messages_and_the_same_findings(sweep, tmp_path, case):
+    run = flipped(sweep, tmp_path, case) if case < FLIPS else cut_copy(sweep, tmp_path, case - FLIPS)[0]
+    wanted = {"/gyro/samples", "/gyro/temperature", "/bench/events"}
+    messages, metadata, reader = read_back(run / "recording.mcap")
+    some, some_metadata, some_reader = read_back(run / "recording.mcap", wanted)
+    assert some == [m for m in messages if m[0] in wanted] and some_metadata == metadata
+    assert reading_findings(some_reader) == reading_findings(reader)
 
 
 @pytest.mark.parametrize("case", range(FLIPS))
