@@ -1,5 +1,7 @@
 """Loading recordings (through the real recorder) and CSV files into the canonical frame."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -7,7 +9,7 @@ import pytest
 import compensation as comp
 from bench.recording.recorder import Recorder
 from compensation import earth
-from compensation.load import load_mcap
+from compensation.load import _json_message, load_mcap
 from compensation.schema import META_BENCH, META_GYRO, META_UNIT
 from compensation.synthetic import model4_run
 
@@ -214,3 +216,11 @@ def test_missing_map_file_is_named(tmp_path) -> None:
 def test_a_non_positive_frame_rate_is_refused_naming_it(tmp_path) -> None:
     with pytest.raises(ValueError, match="rate_hz .* must be a positive number, got 0"):
         load_mcap([tmp_path / "recording.mcap"], rate_hz=0.0)
+
+
+@pytest.mark.parametrize("data", [
+    b'{"t":1765540800.123456,"t1_c":25.000000000000004,"t2_c":-0.0,"housing_c":1e-7,"kind":"hold"}',
+    b'{"t":5e-324,"temperature_c":{"ch101":null,"ch102":21.5}}', b'{"t":1,"air_c":NaN}', b'{"t":-Infinity}',
+    b'{"t":1e400}', b'{"label":"\\ud800"}', b'{"a":1,"b":2,"a":3}', b'{"t":18446744073709551615}'])
+def test_a_json_message_is_read_as_json_loads_reads_it(data) -> None:
+    assert repr(_json_message(data)) == repr(json.loads(data))
