@@ -366,7 +366,7 @@ class _Binner:
         for _ in range(2):   # the estimate's rounding: settle on the exact rule
             i = np.where((i > 1) & (self._bin(u0, dt, i - 1) >= j), i - 1, i)
             i = np.where((i < n - 1) & (self._bin(u0, dt, i) < j), i + 1, i)
-        return np.unique(np.concatenate([starts, starts[block] + i]))
+        return _sorted_unique(np.concatenate([starts, starts[block] + i]))
 
     def flush(self) -> None:
         if not self._heads:
@@ -386,6 +386,13 @@ class _Binner:
         self.pulses[lo:size] += np.bincount(k - lo, weights=sums)
         self.exposure_s[lo:size] += np.bincount(k - lo, weights=exposure)
         self._parts, self._heads, self._buffered = [], [], 0
+
+
+def _sorted_unique(offsets: np.ndarray) -> np.ndarray:
+    """np.unique's result, by a sort: numpy 2.4's hashing unique took 30 times as long on a flush's
+    millions of offsets."""
+    offsets = np.sort(offsets)
+    return offsets[np.concatenate(([True], offsets[1:] != offsets[:-1]))[:len(offsets)]]
 
 
 def _grown(sums: np.ndarray, size: int) -> np.ndarray:
