@@ -53,8 +53,9 @@ _RELEASE_BYTES = 16 << 20   # mapped file bytes read before they are handed back
 _DONTNEED = getattr(mmap, "MADV_DONTNEED", None)   # Linux and the BSDs; elsewhere pages stay mapped
 _RECORD_HEAD = struct.Struct("<BQ")
 _MESSAGE_HEAD = struct.Struct("<HIQQ")   # channel_id, sequence, log_time, publish_time
-_MESSAGE_FIELDS = np.dtype([("channel_id", "<u2"), ("sequence", "<u4"), ("log_time", "<u8"),
-                            ("publish_time", "<u8")])   # the same head, packed (22 bytes)
+# a message record after its opcode: its length and the head above, packed (30 bytes)
+_MESSAGE_FIELDS = np.dtype([("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"), ("log_time", "<u8"),
+                            ("publish_time", "<u8")])
 _MESSAGE = int(Opcode.MESSAGE)   # a plain int: compared once per record of every chunk
 # The records each part of a file may hold: messages only inside chunks (the recorder writes no others).
 _DATA_RECORDS = {op: RECORDS[op] for op in (Opcode.HEADER, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.CHUNK,
@@ -171,14 +172,14 @@ class _ChunkMessages:
     fields and the record's end. A Message object is made only for a message handed on, and a
     channel's (log time, offset) pairs are sorted once for its message index."""
 
-    def __init__(self, data: bytes, starts: list[int], ends: list[int]):
+    def __init__(self, data: bytes, starts: list[int]):
         self.data = data
-        self.inner = np.array(starts, dtype=np.uint64)
-        self.end = np.array(ends, dtype=np.int64)
-        heads = np.frombuffer(data, np.uint8)[self.inner.astype(np.int64)[:, None] + _HEAD
-                                              + np.arange(_MESSAGE_HEAD.size)]
+        offsets = np.array(starts, dtype=np.int64)
+        self.inner = offsets.astype(np.uint64)
+        heads = np.frombuffer(data, np.uint8)[offsets[:, None] + 1 + np.arange(_MESSAGE_FIELDS.itemsize)]
         fields = np.ascontiguousarray(heads).view(_MESSAGE_FIELDS)[:, 0] if len(starts) else \
             np.zeros(0, _MESSAGE_FIELDS)
+        self.end = offsets + _HEAD + fields["length"].astype(np.int64)
         self.channel_id, self.sequence = fields["channel_id"], fields["sequence"]
         self.log_time, self.publish_time = fields["log_time"], fields["publish_time"]
         self._held: dict[int, np.ndarray] | None = None
@@ -208,7 +209,7 @@ def _chunk_records(data: bytes) -> tuple[_ChunkMessages, list[Schema | Channel]]
     """The messages and the schema and channel records of a chunk's data whose CRC checked out. The
     walk only frames records; the messages' fixed 22-byte heads are unpacked for the whole chunk at
     once: a long recording holds millions of messages."""
-    starts, ends, defined, pos, size = [], [], [], 0, len(data)
+    starts, defined, pos, size = [], [], 0, len(data)
     unpack = _RECORD_HEAD.unpack_from
     while pos < size:
         if pos + _HEAD > size:
@@ -221,11 +222,10 @@ def _chunk_records(data: bytes) -> tuple[_ChunkMessages, list[Schema | Channel]]
             if length < _MESSAGE_HEAD.size:
                 raise _Bad(f"a message record at {pos} inside is {length} bytes, shorter than its head")
             starts.append(pos)
-            ends.append(end)
         elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
             defined.append(_parse(_DATA_RECORDS, opcode, data[pos + _HEAD:end]))
         pos = end
-    return _ChunkMessages(data, starts, ends), defined
+    return _ChunkMessages(data, starts), defined
 
 
 @dataclass(frozen=True)
