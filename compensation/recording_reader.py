@@ -144,7 +144,15 @@ def _parse(allowed: dict, opcode: int, body: bytes):
     return record
 
 
-def _message_index(body: bytes) -> "_ChannelIndex":
+@dataclass(frozen=True)
+class _ChannelIndex:
+    """A message index record: its channel and its (log time, offset) pairs, sorted."""
+
+    channel_id: int
+    pairs: np.ndarray   # shape (entries, 2), uint64
+
+
+def _message_index(body: bytes) -> _ChannelIndex:
     """A message index, its (log time, offset) pairs unpacked at once (one index per channel and chunk)."""
     if len(body) < 6:
         raise _Bad(f"message_index record is {len(body)} bytes, shorter than its head")
@@ -157,14 +165,6 @@ def _message_index(body: bytes) -> "_ChannelIndex":
 def _sorted_pairs(pairs: np.ndarray) -> np.ndarray:
     """(log time, offset) rows in the order sorted() gives their tuples."""
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-
-
-@dataclass(frozen=True)
-class _ChannelIndex:
-    """A message index record: its channel and its (log time, offset) pairs, sorted."""
-
-    channel_id: int
-    pairs: np.ndarray   # shape (entries, 2), uint64
 
 
 class _ChunkMessages:
