@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import orjson
 import pandas as pd
 import pyarrow as pa
 import yaml
@@ -365,7 +366,7 @@ class _Binner:
         for _ in range(2):   # the estimate's rounding: settle on the exact rule
             i = np.where((i > 1) & (self._bin(u0, dt, i - 1) >= j), i - 1, i)
             i = np.where((i < n - 1) & (self._bin(u0, dt, i) < j), i + 1, i)
-        return np.unique(np.concatenate([starts, starts[block] + i]))
+        return _sorted_unique(np.concatenate([starts, starts[block] + i]))
 
     def flush(self) -> None:
         if not self._heads:
@@ -385,6 +386,13 @@ class _Binner:
         self.pulses[lo:size] += np.bincount(k - lo, weights=sums)
         self.exposure_s[lo:size] += np.bincount(k - lo, weights=exposure)
         self._parts, self._heads, self._buffered = [], [], 0
+
+
+def _sorted_unique(offsets: np.ndarray) -> np.ndarray:
+    """np.unique's result, by a sort: numpy 2.4's hashing unique took 30 times as long on a flush's
+    millions of offsets."""
+    offsets = np.sort(offsets)
+    return offsets[np.concatenate(([True], offsets[1:] != offsets[:-1]))[:len(offsets)]]
 
 
 def _grown(sums: np.ndarray, size: int) -> np.ndarray:
@@ -493,6 +501,7 @@ class _Recording:
 
 _TOPICS_READ = {"/gyro/temperature", "/table/state", "/bench/events", "/chamber/state",
                 "/logger/temperatures"}   # JSON, besides samples
+_SAMPLES = "/gyro/samples"
 
 
 def _read_file(path: Path, rec: _Recording) -> None:
@@ -505,14 +514,14 @@ def _read_file(path: Path, rec: _Recording) -> None:
         raise LoadError(f"{path}: cannot read the recording: {e.strerror or e}") from e
     messages = 0
     with reader:
-        for record in reader.records():
+        for record in reader.records(topics=_TOPICS_READ | {_SAMPLES}):
             if isinstance(record, Message):
                 channel = reader.channels[record.channel_id]
-                if channel.topic == "/gyro/samples":
+                if channel.topic == _SAMPLES:
                     rec.take_block(_sample_block(path, channel.message_encoding, record))
                     messages += 1
                 elif channel.topic in _TOPICS_READ:
-                    rec.take(channel.topic, json.loads(record.data))
+                    rec.take(channel.topic, _json_message(record.data))
                     messages += 1
             elif isinstance(record, Metadata):
                 rec.metadata.setdefault(record.name, dict(record.metadata))
@@ -524,6 +533,17 @@ def _read_file(path: Path, rec: _Recording) -> None:
     rec.lost += [{"file": str(path), **d} for d in _recovered_losses(rec.metadata.get(META_RECOVERY, {}))]
     for text in _damage_notes(path, reader, messages):
         warnings.warn(LoadWarning(text), stacklevel=4)
+
+
+def _json_message(data: bytes) -> dict:
+    """A JSON message as json.loads reads it, five times faster: orjson gives the same values for the
+    recorder's messages (floats bit for bit) and refuses what it reads otherwise (NaN, Infinity, 1e400,
+    lone surrogates: json.loads then reads them), except integers beyond 64 bits, which it reads as the
+    float64 our columns make of them anyway."""
+    try:
+        return orjson.loads(data)
+    except orjson.JSONDecodeError:
+        return json.loads(data)
 
 
 def _sample_block(path: Path, message_encoding: str, message: Message) -> SampleBlock:
