@@ -106,10 +106,11 @@ class RunResidual:
     # --- metrics over the residual's valid rows ---------------------------------------------
 
     def drift_pp(self, rows: np.ndarray | None = None) -> Metric:
-        """Peak-to-peak of the low-pass-filtered residual over `rows` (default: all valid rows)."""
+        """Peak-to-peak of the low-pass-filtered residual over `rows` (default: all valid rows); NaN
+        under two rows, which have no sample interval to filter by (a run cut as it entered its window)."""
         rows = np.ones(len(self.residual), bool) if rows is None else rows
         t, lowpass = self.time_s[rows], self.processing.lowpass
-        return lambda r: float(np.ptp(filtered(t, r[rows], lowpass))) if rows.any() else math.nan
+        return lambda r: float(np.ptp(filtered(t, r[rows], lowpass))) if rows.sum() > 1 else math.nan
 
     def level(self, rows: np.ndarray) -> Metric:
         """Mean of the residual over `rows`: a dwell's compensated bias level."""

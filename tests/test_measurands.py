@@ -1,7 +1,9 @@
 """Judged quantities of a verification run and their budgets, on the twin (known answers)."""
 
+import math
 import warnings
 
+import numpy as np
 import pytest
 
 import compensation as comp
@@ -51,6 +53,15 @@ def test_a_unit_whose_levels_differ_by_0_1_fails_the_spread_while_each_dwell_sta
     assert spread.value - spread.expanded > 0.05                     # a FAIL under guarded acceptance
     dwell_drift = rr.drift_pp(rows["E"])(rr.residual)
     assert dwell_drift < 0.03                                        # the dwell itself is flat
+
+
+def test_a_window_of_one_row_leaves_the_drift_unmeasured_rather_than_failing(calibration, verification):
+    """A run cut one sample into its judged window: the drift is not measured (NaN), the report goes on."""
+    rr = RunResidual(verification, calibration, comp.Processing(), LAT, TILT, pulse_weight_arcsec=1.0)
+    one = np.zeros(len(rr.residual), dtype=bool)
+    one[len(one) // 2] = True
+    assert math.isnan(rr.drift_pp(one)(rr.residual))
+    assert math.isnan(rr.measure("drift", rr.drift_pp(one)).value)
 
 
 def test_the_metric_filter_is_the_specifications_not_the_calibrations(calibration, verification):
