@@ -142,17 +142,22 @@ def window_of(frame: pd.DataFrame, excluded: tuple[str, ...] = ()) -> np.ndarray
 def omega0(frame: pd.DataFrame, processing: Processing, bias_tc_dph: np.ndarray) -> np.ndarray:
     """Omega_0 per row, deg/h: the frame's omega0_dph, or per segment the mean of rate - B_TC."""
     if processing.omega0 == "given":
-        if "omega0_dph" not in frame:
-            raise ValueError("the data has no omega0_dph column (no table angles or reference rate); "
-                             "use omega0 estimated per segment (--omega0 segment)")
-        return frame["omega0_dph"].to_numpy(dtype=np.float64)
+        return omega0_of(frame, processing, {})
     rate = frame["rate_dph"].to_numpy(dtype=np.float64) - bias_tc_dph
     mask = valid_rows(frame)
     seg = segments(frame)
-    out = np.full(len(frame), np.nan)
-    for label in np.unique(seg):
-        rows = seg == label
-        use = rows & mask
-        if use.any():
-            out[rows] = rate[use].mean()
-    return out
+    return omega0_of(frame, processing, {int(label): rate[mask & (seg == label)].mean()
+                                         for label in np.unique(seg[mask])})
+
+
+def omega0_of(block: pd.DataFrame, processing: Processing, segment_means: dict[int, float]) -> np.ndarray:
+    """Omega_0 per row of a frame or of a block of one: its omega0_dph, or its segment's mean of
+    rate - B_TC from `segment_means` (NaN for a segment without valid rows); a run streamed block by
+    block passes the means it summed over the whole run."""
+    if processing.omega0 == "given":
+        if "omega0_dph" not in block:
+            raise ValueError("the data has no omega0_dph column (no table angles or reference rate); "
+                             "use omega0 estimated per segment (--omega0 segment)")
+        return block["omega0_dph"].to_numpy(dtype=np.float64)
+    labels, row_label = np.unique(segments(block), return_inverse=True)
+    return np.array([segment_means.get(int(s), np.nan) for s in labels], dtype=np.float64)[row_label]

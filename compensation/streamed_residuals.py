@@ -24,7 +24,7 @@ from compensation.apply import compensated_table
 from compensation.evaluate import Comparison, RunEvaluation
 from compensation.filters import LowPass
 from compensation.fit import Fit
-from compensation.inputs import Processing, segments, valid_rows
+from compensation.inputs import Processing, omega0_of, segments, valid_rows
 from compensation.load import LoadWarning
 from compensation.row_file import RowFile
 from compensation.streamed_inputs import BLOCK_ROWS, FilteredInputs, RowSurvey, column, nominal_step
@@ -38,10 +38,10 @@ OUTSIDE_GROUP, WINDOW_GROUP = 0, 1  # valid rows filtered apart: outside the win
 
 
 def bias_pass(blocks: Iterable[pd.DataFrame], fit: Fit | None, inputs: FilteredInputs | None, bias_tc: RowFile,
-              per_segment: bool) -> dict[str, dict[int, list[float]]]:
+              per_segment: bool) -> dict[str, dict[int, float]]:
     """B_TC of every row into `bias_tc` (zero without a fit); with Omega_0 estimated per segment
-    (`per_segment`), per side and segment number the [sum, count] of the valid rows' rate and
-    rate - B_TC that `reference` makes it from (empty otherwise)."""
+    (`per_segment`), per side the segment means of the valid rows' rate and rate - B_TC that
+    `omega0_of` reads (empty otherwise)."""
     sums: dict[str, dict[int, list[float]]] = {side: {} for side in SIDES}
     start = 0
     for block in blocks:
@@ -53,7 +53,8 @@ def bias_pass(blocks: Iterable[pd.DataFrame], fit: Fit | None, inputs: FilteredI
         rate, mask, seg = column(block, "rate_dph"), valid_rows(block), segments(block)
         for side, values in zip(SIDES, (rate, rate - bias), strict=True):
             _sum_by_segment(sums[side], values[mask], seg[mask])
-    return sums
+    return {side: {label: total / count for label, (total, count) in by_segment.items()}
+            for side, by_segment in sums.items()}
 
 
 def _sum_by_segment(totals: dict[int, list[float]], values: np.ndarray, seg: np.ndarray) -> None:
@@ -63,18 +64,6 @@ def _sum_by_segment(totals: dict[int, list[float]], values: np.ndarray, seg: np.
         total = totals.setdefault(int(label), [0.0, 0])
         total[0] += float(values[use].sum())
         total[1] += int(use.sum())
-
-
-def reference(block: pd.DataFrame, processing: Processing, side_sums: dict[int, list[float]]) -> np.ndarray:
-    """Omega_0 per row (compensation.inputs.omega0), from the column or the per-segment means."""
-    if processing.omega0 == "given":
-        if "omega0_dph" not in block:
-            raise ValueError("the data has no omega0_dph column (no table angles or reference rate); "
-                             "use omega0 estimated per segment (--omega0 segment)")
-        return column(block, "omega0_dph")
-    means = {label: total / count for label, (total, count) in side_sums.items() if count}
-    labels, row_label = np.unique(segments(block), return_inverse=True)
-    return np.array([means.get(int(s), np.nan) for s in labels], dtype=np.float64)[row_label]
 
 
 class Residual:
@@ -181,10 +170,10 @@ class RunResiduals:
         bias_tc = self._file(RowFile(workdir, "bias_tc-"))
         per_segment = processing.omega0 == "segment"
         if fit is None:
-            sums = bias_pass(blocks, None, None, bias_tc, per_segment)
+            means = bias_pass(blocks, None, None, bias_tc, per_segment)
         else:
             with FilteredInputs(blocks, fit.processing, shape.every.shape().dt_s, workdir) as inputs:
-                sums = bias_pass(blocks, fit, inputs, bias_tc, per_segment)
+                means = bias_pass(blocks, fit, inputs, bias_tc, per_segment)
         group_dt = {g: nominal_step(steps.median(positive_only=True))
                     for g, steps in shape.groups.items() if steps.rows > 1}
         self._sides = {side: self._file(Residual(processing.lowpass, group_dt, self.dt_s, workdir, measured,
@@ -192,7 +181,7 @@ class RunResiduals:
         self._time = self._file(RowFile(workdir, "time-"))
         self._runs: list[list[int]] = []   # [valid row, group, group row, rows, segment] of consecutive rows
         self._group_rows = {OUTSIDE_GROUP: 0, WINDOW_GROUP: 0}
-        omega0 = _residual_pass(blocks, processing, bias_tc, sums, shape, self, write)
+        omega0 = _residual_pass(blocks, processing, bias_tc, means, shape, self, write)
         # NaN where a segment's valid rows have no Omega_0 (as nanmean of none)
         self.omega0_by_segment = {label: omega0[n][0] / omega0[n][1] if n in omega0 else np.nan
                                   for n, label in self.labels.items() if shape.valid_counts.get(n)}
@@ -271,7 +260,7 @@ class RunResiduals:
         self.close()
 
 
-def _residual_pass(blocks: Iterable[pd.DataFrame], processing: Processing, bias_tc: RowFile, sums: dict,
+def _residual_pass(blocks: Iterable[pd.DataFrame], processing: Processing, bias_tc: RowFile, means: dict,
                    shape: "_Survey", out: RunResiduals,
                    write: Callable[[pd.DataFrame], None] | None) -> dict[int, list[float]]:
     """Both residuals of every valid row into `out`, every row's output to `write`; returns per
@@ -283,10 +272,10 @@ def _residual_pass(blocks: Iterable[pd.DataFrame], processing: Processing, bias_
         bias = bias_tc[start:stop]
         start = stop
         rate, mask, seg = column(block, "rate_dph"), valid_rows(block), segments(block)
-        comp_reference = reference(block, processing, sums["compensated"])
+        comp_reference = omega0_of(block, processing, means["compensated"])
         if write is not None:
             write(compensated_table(block, comp_reference, bias))
-        residuals = {"raw": (rate - reference(block, processing, sums["raw"]))[mask],
+        residuals = {"raw": (rate - omega0_of(block, processing, means["raw"]))[mask],
                      "compensated": (rate - comp_reference - bias)[mask]}
         seg, comp_reference = seg[mask], comp_reference[mask]
         known = np.isfinite(comp_reference)
@@ -316,15 +305,13 @@ class _Survey:
         self._starts: dict[int, float] = {}
         self.valid_counts: dict[int, int] = {}
         first, last = np.inf, -np.inf
-        left_out = None
         self.left_out = np.zeros(0, dtype=np.int64)
-        for block in blocks:
+        for number, block in enumerate(blocks):
             time_s = self.every.add(block)
-            if left_out is None:
+            if number == 0:
                 self.labels = {int(k): str(v) for k, v in block.attrs.get("segment_labels", {}).items()}
-                left_out = np.array([n for n, label in self.labels.items() if label in (excluded or ())],
-                                    dtype=np.int64)
-                self.left_out = left_out
+                self.left_out = np.array([n for n, label in self.labels.items() if label in (excluded or ())],
+                                         dtype=np.int64)
             seg, mask = segments(block), valid_rows(block)
             for label in np.unique(seg):
                 if label not in self._starts:
