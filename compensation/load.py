@@ -20,6 +20,7 @@ import array
 import hashlib
 import json
 import warnings
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,8 +50,9 @@ MIN_EXPOSURE = 0.5        # a bin needs samples over at least half its length
 # cutoff period: its filtered temperatures and gradT would be edge transients only.
 MIN_CUT_POWER_ON_S = 1800.0
 GAP_FACTOR = 1.5          # a time step above 1.5 nominal steps is a gap
-_FLUSH_SAMPLES = 1 << 21  # gyro samples buffered before binning (8 MiB of int32 counts)
+_FLUSH_SAMPLES = 1 << 18  # gyro samples buffered before binning (a flush makes ~10 int64 arrays of this size)
 _CHUNK_ROWS = 4096        # message rows buffered as tuples before they become one float64 chunk
+_FRAME_CHUNK_ROWS = 1 << 18   # bins whose table state is looked up at a time
 
 
 class LoadError(ValueError):
@@ -349,6 +351,14 @@ class _Binner:
         if self._buffered >= _FLUSH_SAMPLES:
             self.flush()
 
+    def take_sums(self) -> tuple[np.ndarray, np.ndarray]:
+        """(pulses, exposure s) per bin, handed over once: the binner keeps no reference, so the
+        frame's columns are made while they are the only copy (a long run's bins are 16 B a row)."""
+        self.flush()
+        sums = self.pulses, self.exposure_s
+        self.pulses = self.exposure_s = None
+        return sums
+
     def _bin(self, uptime0: np.ndarray, dt: np.ndarray, i: np.ndarray) -> np.ndarray:
         """Bin of sample `i` of blocks starting at `uptime0` (the rule above; 1e-6 of a bin of slack)."""
         return np.maximum(np.ceil((uptime0 + i * dt) / self.bin_s - 1e-6).astype(np.int64) - 1, 0)
@@ -640,9 +650,9 @@ def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, floa
                     table: _Rows | None, labels: dict[int, str], cut: set[int]) -> pd.DataFrame:
     """One file's rows; its segments are numbered on from those in `labels`, which it extends."""
     epochs = [_epoch_columns(e, weight_arcsec) for e in tl.epochs]
-    time_s, rate, bench_t = (np.concatenate(column) for column in zip(*epochs, strict=True))
-    left_out = np.concatenate([np.full(len(c[0]), id(e) in cut) for c, e in zip(epochs, tl.epochs, strict=True)])
-    del epochs   # each period's arrays, copied into the joined ones
+    time_s, rate, bench_t = (_joined(column) for column in zip(*epochs, strict=True))
+    left_out = _joined([np.full(len(c[0]), id(e) in cut) for c, e in zip(epochs, tl.epochs, strict=True)])
+    del epochs   # the periods' arrays: copied into the joined ones when there are several
     frame = pd.DataFrame({"time_s": time_s, "rate_dph": rate}, copy=False)
     _add_temperatures(frame, bench_t, tl.temperatures)
     _add_logger(frame, bench_t, tl.logger)
@@ -659,6 +669,11 @@ def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, floa
     finite = np.logical_and.reduce([np.isfinite(frame[c].to_numpy()) for c in REQUIRED_COLUMNS])
     frame["valid"] = ~moving & ~held & ~left_out & finite
     return frame
+
+
+def _joined(pieces: Sequence[np.ndarray]) -> np.ndarray:
+    """The pieces end to end; one piece (a file with one switch-on) as it is, not copied."""
+    return pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
 
 
 def _site(rec: _Recording, path: Path) -> tuple[float, float] | None:
@@ -701,17 +716,19 @@ def _uptime_offset(epoch: _Binner) -> float:
 
 def _epoch_columns(epoch: _Binner, weight_arcsec: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """time_s, rate_dph and bench time (s) of the power-on period's bins with enough exposure."""
-    epoch.flush()
-    keep = np.flatnonzero(epoch.exposure_s >= MIN_EXPOSURE * epoch.bin_s)
+    pulses, exposure_s = epoch.take_sums()
+    keep = np.flatnonzero(exposure_s >= MIN_EXPOSURE * epoch.bin_s)
     uptime = (keep + 0.5) * epoch.bin_s              # bin centre, s since switch-on
     # pulses * arcsec / s of exposure = arcsec/s, which is deg/h
-    exposure_s = np.round(epoch.exposure_s[keep], 9)   # sums of dt carry float dust
-    rate = epoch.pulses[keep] * weight_arcsec / exposure_s
+    exposure_s = np.round(exposure_s[keep], 9)   # sums of dt carry float dust
+    rate = pulses[keep] * weight_arcsec / exposure_s
+    del pulses, exposure_s, keep
     order = np.argsort(epoch.block_uptime)
     bench_t = np.interp(uptime, np.asarray(epoch.block_uptime)[order], np.asarray(epoch.block_t)[order],
                         left=np.nan, right=np.nan)
     # bins before the first block's sample or after the last: extrapolate with the same offset
-    bench_t = np.where(np.isfinite(bench_t), bench_t, uptime + _uptime_offset(epoch))
+    outside = np.flatnonzero(~np.isfinite(bench_t))
+    bench_t[outside] = uptime[outside] + _uptime_offset(epoch)
     return uptime, rate, bench_t
 
 
@@ -748,16 +765,20 @@ def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, table: _Rows, site: tu
 
 def _table_moving(bench_t: np.ndarray, table: _Rows, bin_s: float) -> np.ndarray:
     """Bins whose span, widened by the settle margin, meets a table read-back showing motion
-    (a read-back holds until the next one)."""
+    (a read-back holds until the next one). By row chunks: five index arrays a row otherwise."""
+    moving = np.zeros(len(bench_t), dtype=bool)
     if not table:
-        return np.zeros(len(bench_t), dtype=bool)
+        return moving
     tb = table.sort()
-    moving = np.maximum(np.abs(tb[:, 3]), np.abs(tb[:, 4])) > TABLE_MOVING_DPS
-    seen = np.concatenate(([0], np.cumsum(moving)))        # moving read-backs before index i
+    turning = np.maximum(np.abs(tb[:, 3]), np.abs(tb[:, 4])) > TABLE_MOVING_DPS
+    seen = np.concatenate(([0], np.cumsum(turning)))        # moving read-backs before index i
     reach = 0.5 * bin_s + MOVE_MARGIN_S
-    first = np.maximum(np.searchsorted(tb[:, 0], bench_t - reach, side="right") - 1, 0)
-    last = np.searchsorted(tb[:, 0], bench_t + reach, side="right")
-    return seen[last] - seen[first] > 0
+    for a in range(0, len(bench_t), _FRAME_CHUNK_ROWS):
+        t = bench_t[a:a + _FRAME_CHUNK_ROWS]
+        first = np.maximum(np.searchsorted(tb[:, 0], t - reach, side="right") - 1, 0)
+        last = np.searchsorted(tb[:, 0], t + reach, side="right")
+        moving[a:a + len(t)] = seen[last] - seen[first] > 0
+    return moving
 
 
 def _intervals(events: list, opens: tuple[str, ...], closes: tuple[str, ...]) -> list[tuple[float, float]]:
