@@ -1,5 +1,6 @@
 """Loading recordings (through the real recorder) and CSV files into the canonical frame."""
 
+import importlib
 import json
 
 import numpy as np
@@ -12,6 +13,7 @@ from compensation import earth
 from compensation.load import _json_message, load_mcap
 from compensation.schema import META_BENCH, META_GYRO, META_UNIT
 from compensation.synthetic import model4_run
+from tests.support.recorded_runs import write_orientation
 
 T0 = 1.7e9            # bench time of switch-on, s since epoch
 HZ = 10               # gyro samples per s
@@ -141,6 +143,20 @@ def test_a_crashed_recording_without_footer_still_loads(tmp_path, truth) -> None
     with pytest.warns(comp.LoadWarning, match="ends early"):
         frame = comp.load(tmp_path)
     assert 600 < len(frame) < len(truth)
+
+
+def test_the_frame_does_not_depend_on_how_the_loader_batches_samples_and_rows(tmp_path, monkeypatch) -> None:
+    # 3 Hz: a 2000-sample block ends inside a 1 s bin, so a flush after every block splits that bin's
+    # sums in two; the table moves before each orientation, so row chunks of 100 cut through moves
+    run = write_orientation(tmp_path, dwell_s=300.0, sample_rate_hz=3.0)
+    whole = comp.load(run)
+    loader = importlib.import_module("compensation.load")   # `compensation.load` the attribute is load()
+    monkeypatch.setattr(loader, "_FLUSH_SAMPLES", 777)
+    monkeypatch.setattr(loader, "_FRAME_CHUNK_ROWS", 100)
+    batched = comp.load(run)
+    assert (~whole["valid"]).sum() > 8 * 10   # the moves are there to be found
+    pd.testing.assert_frame_equal(batched, whole, check_exact=True)
+    assert batched.attrs["segment_labels"] == whole.attrs["segment_labels"]
 
 
 def test_a_recording_loads_and_fits_to_the_true_coefficients(tmp_path) -> None:
