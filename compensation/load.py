@@ -618,7 +618,7 @@ def load_mcap(files: list[Path], *, rate_hz: float = 1.0, name: str = "") -> pd.
         if tl.epochs:
             parts.append(_timeline_frame(tl, weight_arcsec, site, tl.table or table_before, labels, cut))
         table_before = tl.table or table_before   # the table stays where it was while nothing records
-    frame = pd.concat(parts, ignore_index=True)
+    frame = _joined_frame(parts)
     if rec.lost_frames:
         warnings.warn(LoadWarning(f"{files[0]}: {rec.lost_frames} gyro frame(s) were lost in recording; "
                                   "rates are averaged over the samples present"), stacklevel=2)
@@ -669,6 +669,18 @@ def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, floa
     finite = np.logical_and.reduce([np.isfinite(frame[c].to_numpy()) for c in REQUIRED_COLUMNS])
     frame["valid"] = ~moving & ~held & ~left_out & finite
     return frame
+
+
+def _joined_frame(parts: list[pd.DataFrame]) -> pd.DataFrame:
+    """The files' rows end to end, as pd.concat(parts, ignore_index=True) joins them (columns in order
+    of first appearance; a column a file lacks, a logger channel or the table's, NaN there), made
+    column by column, each file's column let go once joined: a resumed run's frame is never held twice."""
+    if len(parts) == 1:
+        return parts[0]
+    names = list(dict.fromkeys(name for part in parts for name in part.columns))
+    return pd.DataFrame({name: _joined([part.pop(name).to_numpy() if name in part.columns else
+                                        np.full(len(part), np.nan) for part in parts]) for name in names},
+                        copy=False)
 
 
 def _joined(pieces: Sequence[np.ndarray]) -> np.ndarray:

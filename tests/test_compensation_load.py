@@ -30,9 +30,10 @@ def pulses_for(rate_dph: np.ndarray) -> np.ndarray:
 
 
 def record(path, truth: pd.DataFrame, *, events=(), table=((0.0, 0.0, 0.0, 0.0, 0.0),),
-           start_s: float = 0.0) -> np.ndarray:
+           start_s: float = 0.0, logger: dict[str, float] | None = None) -> np.ndarray:
     """Write `truth` (1 s rows, time_s from switch-on) as a recording; returns the pulses.
-    `table` rows: (time_s, outer_deg, inner_deg, outer_rate_dps, inner_rate_dps)."""
+    `table` rows: (time_s, outer_deg, inner_deg, outer_rate_dps, inner_rate_dps); `logger`: each
+    channel's reading, polled with every temperature."""
     pulses = pulses_for(truth["rate_dph"].to_numpy())
     uptime = start_s + np.arange(1, len(pulses) + 1) / HZ
     chunk_s = 300                     # interleave topics as a live recording does
@@ -47,6 +48,9 @@ def record(path, truth: pd.DataFrame, *, events=(), table=((0.0, 0.0, 0.0, 0.0, 
             for row in truth.iloc[a:a + chunk_s].itertuples():
                 rec.message("/gyro/temperature", T0 + row.time_s, {"uptime_s": row.time_s, "t1_c": row.t1_c,
                                                                    "t2_c": row.t2_c, "housing_c": row.housing_c})
+                if logger:
+                    rec.message("/logger/temperatures", T0 + row.time_s,
+                                {"temperature_c": logger, "state": dict.fromkeys(logger, "ok")})
             rec.flush()
         for t, kind, segment in events:
             rec.event(T0 + t, kind, segment=segment, label=segment)
@@ -119,6 +123,17 @@ def test_segments_of_a_resumed_run_are_joined(tmp_path, truth) -> None:
     assert len(frame) == len(truth)
     assert len(frame.attrs["sources"]) == 2
     assert all(len(s["sha256"]) == 64 for s in frame.attrs["sources"])
+
+
+def test_files_with_other_logger_channels_join_as_pandas_concatenates_them(tmp_path, truth) -> None:
+    first, second = truth.iloc[:1800], truth.iloc[1800:]
+    record(tmp_path / "recording.mcap", first, logger={"ch101": 21.5})
+    record(tmp_path / "recording-001.mcap", second, start_s=1800.0, table=((1800.0, 0.0, 0.0, 0.0, 0.0),),
+           logger={"ch102": 22.5, "ch101": 21.0})
+    frame = load_mcap([tmp_path / "recording.mcap", tmp_path / "recording-001.mcap"])
+    alone = [load_mcap([tmp_path / name]) for name in ("recording.mcap", "recording-001.mcap")]
+    pd.testing.assert_frame_equal(frame, pd.concat(alone, ignore_index=True), check_exact=True)
+    assert frame["logger.ch102"].iloc[:1700].isna().all() and frame["logger.ch102"].iloc[-100:].eq(22.5).all()
 
 
 def test_a_hold_cut_by_a_crash_ends_where_the_resumed_run_starts(tmp_path, truth) -> None:
