@@ -126,18 +126,27 @@ def _read_map_file(path: Path) -> object:
 def load(source: str | Path, *, rate_hz: float = 1.0, column_map: dict[str, str] | None = None,
          ) -> pd.DataFrame:
     """Load a run folder, an .mcap file or a .csv file into the canonical frame."""
+    recording = recording_of(source)
+    if recording is None:
+        return load_csv(source, column_map=column_map)
+    files, name = recording
+    return load_mcap(files, rate_hz=rate_hz, name=name)
+
+
+def recording_of(source: str | Path) -> tuple[list[Path], str] | None:
+    """The files and name of a run folder or an .mcap file; None for a .csv file; LoadError else."""
     path = Path(source)
     if path.is_dir():
         files = recording_files(path)
         if not files:
             raise LoadError(f"{path}: no recording.mcap or recording-NNN.mcap in this run folder")
-        return load_mcap(files, rate_hz=rate_hz, name=path.name)
+        return files, path.name
     if not path.exists():
         raise LoadError(f"{path}: no such file or run folder")
     if path.suffix.lower() == ".mcap":
-        return load_mcap([path], rate_hz=rate_hz, name=path.stem)
+        return [path], path.stem
     if path.suffix.lower() == ".csv":
-        return load_csv(path, column_map=column_map)
+        return None
     raise LoadError(f"{path}: not a run folder, .mcap or .csv file")
 
 
@@ -412,7 +421,7 @@ def _grown(sums: np.ndarray, size: int) -> np.ndarray:
     return grown
 
 
-class _Rows:
+class ReadingRows:
     """One topic's messages as rows of numbers, bench time first, kept in float64 chunks: a long
     run's hundreds of thousands of readings cost 8 B a number here, whereas as tuples they cost
     ~200 B a row and left the heap fragmented once freed."""
@@ -448,21 +457,49 @@ class _Rows:
             self._chunks, self._sorted_by = [rows[np.lexsort(rows.T[:keys][::-1])]], (keys,)
         return self._chunks[0]
 
+    def keep_from(self, t: float, keys: int | None = None) -> None:
+        """Drop the rows a bin at bench time `t` or later cannot need: those before the last row at
+        or before `t` and the rows tied with it in time (so a later sort orders that tie as before)."""
+        rows = self.sort(keys)
+        before = np.searchsorted(rows[:, 0], t, side="right") - 1
+        if before > 0:
+            self._chunks = [rows[np.searchsorted(rows[:, 0], rows[before, 0], side="left"):].copy()]
 
-class _Timeline:
+
+class ReadingTally:
+    """A topic's readings counted, not kept (the first pass of a recording read by blocks): how many,
+    and whether they came in bench-time order, which reading them again as a stream relies on."""
+
+    def __init__(self, width: int):
+        self.width = width
+        self.count = 0
+        self.in_order = True
+        self._last_t = -np.inf
+
+    def append(self, row: tuple) -> None:
+        self.count += 1
+        self.in_order = self.in_order and row[0] >= self._last_t   # NaN is out of order
+        self._last_t = row[0]
+
+    def __len__(self) -> int:
+        return self.count
+
+
+class FileTimeline:
     """What one recording file holds. Each file is a timeline of its own: segments, holds and moves
     open at its end (a kill) end there, and its samples, temperatures and table states are matched
     by bench time within it only, so a resumed run whose clock restarted behind the file before
     (recordings made before resumes kept bench time monotonic) still loads right."""
 
-    def __init__(self, bin_s: float):
+    def __init__(self, bin_s: float, readings: type[ReadingRows] | type[ReadingTally] = ReadingRows):
         self.bin_s = bin_s
+        self.readings = readings       # how the temperatures, table and logger readings are taken
         self.epochs: list[_Binner] = []
-        self.temperatures = _Rows(4)   # bench time s, T1, T2, housing degC
-        self.table = _Rows(5)          # bench time s, outer, inner deg, outer, inner rate deg/s
+        self.temperatures = readings(4)   # bench time s, T1, T2, housing degC
+        self.table = readings(5)          # bench time s, outer, inner deg, outer, inner rate deg/s
         self.events: list[tuple[float, str, str]] = []   # a few a segment: kept as tuples
-        self.chamber = _Rows(2)        # bench time s, air degC
-        self.logger: dict[str, _Rows] = {}   # channel -> (bench time s, degC) of its good readings
+        self.chamber = ReadingRows(2)        # bench time s, air degC
+        self.logger: dict[str, ReadingRows | ReadingTally] = {}   # channel -> (bench time s, degC) of its good readings
 
     def take_block(self, block: SampleBlock) -> None:
         epoch = self.epochs[-1] if self.epochs else None
@@ -483,7 +520,7 @@ class _Timeline:
             self.chamber.append((m["t"], m["air_c"]))
         elif topic == "/logger/temperatures":
             for name, value in m["temperature_c"].items():   # a broken sensor reads null
-                readings = self.logger.setdefault(name, _Rows(2))
+                readings = self.logger.setdefault(name, self.readings(2))
                 if value is not None:
                     readings.append((m["t"], value))
 
@@ -491,15 +528,16 @@ class _Timeline:
 class _Recording:
     """Everything one pass over the MCAP files collects: a timeline per file, gyro samples binned."""
 
-    def __init__(self, bin_s: float):
+    def __init__(self, bin_s: float, readings: type[ReadingRows] | type[ReadingTally] = ReadingRows):
         self.bin_s = bin_s
-        self.timelines: list[_Timeline] = []
+        self.readings = readings
+        self.timelines: list[FileTimeline] = []
         self.metadata: dict[str, dict[str, str]] = {}
         self.lost_frames = 0
         self.lost: list[dict] = []   # spans of messages lost to damage or a crash, per file
 
     def next_file(self) -> None:
-        self.timelines.append(_Timeline(self.bin_s))
+        self.timelines.append(FileTimeline(self.bin_s, self.readings))
 
     def take_block(self, block: SampleBlock) -> None:
         self.lost_frames += block.lost
@@ -509,7 +547,7 @@ class _Recording:
         self.timelines[-1].take(topic, m)
 
 
-_TOPICS_READ = {"/gyro/temperature", "/table/state", "/bench/events", "/chamber/state",
+TOPICS_READ = {"/gyro/temperature", "/table/state", "/bench/events", "/chamber/state",
                 "/logger/temperatures"}   # JSON, besides samples
 _SAMPLES = "/gyro/samples"
 
@@ -524,14 +562,14 @@ def _read_file(path: Path, rec: _Recording) -> None:
         raise LoadError(f"{path}: cannot read the recording: {e.strerror or e}") from e
     messages = 0
     with reader:
-        for record in reader.records(topics=_TOPICS_READ | {_SAMPLES}):
+        for record in reader.records(topics=TOPICS_READ | {_SAMPLES}):
             if isinstance(record, Message):
                 channel = reader.channels[record.channel_id]
                 if channel.topic == _SAMPLES:
                     rec.take_block(_sample_block(path, channel.message_encoding, record))
                     messages += 1
-                elif channel.topic in _TOPICS_READ:
-                    rec.take(channel.topic, _json_message(record.data))
+                elif channel.topic in TOPICS_READ:
+                    rec.take(channel.topic, json_message(record.data))
                     messages += 1
             elif isinstance(record, Metadata):
                 rec.metadata.setdefault(record.name, dict(record.metadata))
@@ -542,10 +580,10 @@ def _read_file(path: Path, rec: _Recording) -> None:
     rec.lost += [{"file": str(path), **d.as_dict()} for d in (*reader.lost_messages, *cut)]
     rec.lost += [{"file": str(path), **d} for d in _recovered_losses(rec.metadata.get(META_RECOVERY, {}))]
     for text in _damage_notes(path, reader, messages):
-        warnings.warn(LoadWarning(text), stacklevel=4)
+        warnings.warn(LoadWarning(text), stacklevel=5)
 
 
-def _json_message(data: bytes) -> dict:
+def json_message(data: bytes) -> dict:
     """A JSON message as json.loads reads it, five times faster: orjson gives the same values for the
     recorder's messages (floats bit for bit) and refuses what it reads otherwise (NaN, Infinity, 1e400,
     lone surrogates: json.loads then reads them), except integers beyond 64 bits, which it reads as the
@@ -596,9 +634,27 @@ def _recovered_losses(recovery: dict[str, str]) -> list[dict]:
 
 def load_mcap(files: list[Path], *, rate_hz: float = 1.0, name: str = "") -> pd.DataFrame:
     """Join recording segments into one canonical frame with `rate_hz` bins."""
+    rec = read_recording(files, rate_hz)
+    weight_arcsec, site, cut = pulse_weight(rec, files), recording_site(rec, files[0]), cut_power_ons(rec, files)
+    parts, labels, table_before = [], {}, None
+    for tl in rec.timelines:
+        if tl.epochs:
+            bins = timeline_bins(tl, weight_arcsec, cut, labels)
+            parts.append(frame_rows(bins, slice(None), timeline_readings(tl, tl.table or table_before), site))
+        table_before = tl.table or table_before   # the table stays where it was while nothing records
+    frame = joined_frame(parts)
+    warn_lost_frames(rec, files)
+    frame.attrs.update(recording_attrs(rec, files, name, labels))
+    return frame
+
+
+def read_recording(files: Sequence[Path], rate_hz: float,
+                   readings: "type[ReadingRows] | type[ReadingTally] | None" = None) -> "_Recording":
+    """One pass over the files, refused as load_mcap refuses them; the readings kept (`ReadingRows`, the
+    default) or only counted (`ReadingTally`)."""
     if not 0 < rate_hz < float("inf"):
         raise ValueError(f"rate_hz (the canonical frame's rate, Hz) must be a positive number, got {rate_hz}")
-    rec = _Recording(1.0 / rate_hz)
+    rec = _Recording(1.0 / rate_hz, readings or ReadingRows)
     for path in files:
         rec.next_file()
         _read_file(Path(path), rec)
@@ -606,30 +662,33 @@ def load_mcap(files: list[Path], *, rate_hz: float = 1.0, name: str = "") -> pd.
         raise LoadError(f"{', '.join(map(str, files))}: no /gyro/samples messages")
     if not any(tl.temperatures for tl in rec.timelines):
         raise LoadError(f"{files[0]}: no /gyro/temperature messages; the models need T1, T2 and housing")
+    return rec
+
+
+def warn_lost_frames(rec: "_Recording", files: Sequence[Path]) -> None:
+    if rec.lost_frames:
+        warnings.warn(LoadWarning(f"{files[0]}: {rec.lost_frames} gyro frame(s) were lost in recording; "
+                                  "rates are averaged over the samples present"), stacklevel=3)
+
+
+def pulse_weight(rec: "_Recording", files: Sequence[Path]) -> float:
+    """arcsec a gyro pulse, from the recording's metadata."""
     try:
-        weight_arcsec = float(rec.metadata[META_GYRO]["pulse_weight_arcsec"])
+        return float(rec.metadata[META_GYRO]["pulse_weight_arcsec"])
     except (KeyError, ValueError) as e:
         raise LoadError(f"{files[0]}: metadata record '{META_GYRO}' lacks a numeric "
                         "pulse_weight_arcsec") from e
-    site = _site(rec, files[0])
-    cut = _cut_power_ons(rec, files)
-    parts, labels, table_before = [], {}, None
-    for tl in rec.timelines:
-        if tl.epochs:
-            parts.append(_timeline_frame(tl, weight_arcsec, site, tl.table or table_before, labels, cut))
-        table_before = tl.table or table_before   # the table stays where it was while nothing records
-    frame = _joined_frame(parts)
-    if rec.lost_frames:
-        warnings.warn(LoadWarning(f"{files[0]}: {rec.lost_frames} gyro frame(s) were lost in recording; "
-                                  "rates are averaged over the samples present"), stacklevel=2)
-    frame.attrs.update(name=name or Path(files[0]).stem, segment_labels=labels,
-                       sources=[{"path": str(p), "sha256": sha256(Path(p))} for p in files],
-                       unit=rec.metadata.get(META_UNIT, {}).get("serial_cli", ""),
-                       metadata=rec.metadata, chamber=_chamber_profile(rec), lost_spans=rec.lost)
-    return frame
 
 
-def _cut_power_ons(rec: _Recording, files: list[Path]) -> set[int]:
+def recording_attrs(rec: "_Recording", files: Sequence[Path], name: str, labels: dict[int, str]) -> dict:
+    """The frame's attrs (see the module docstring)."""
+    return dict(name=name or Path(files[0]).stem, segment_labels=labels,
+                sources=[{"path": str(p), "sha256": sha256(Path(p))} for p in files],
+                unit=rec.metadata.get(META_UNIT, {}).get("serial_cli", ""),
+                metadata=rec.metadata, chamber=_chamber_profile(rec), lost_spans=rec.lost)
+
+
+def cut_power_ons(rec: _Recording, files: list[Path]) -> set[int]:
     """ids of the short switch-on periods (MIN_CUT_POWER_ON_S) that end their recording and that the
     next recording with gyro samples restarts, from uptime 0: a kill during the switch-on, and the
     resume switched on again."""
@@ -646,32 +705,70 @@ def _cut_power_ons(rec: _Recording, files: list[Path]) -> set[int]:
     return cut
 
 
-def _timeline_frame(tl: _Timeline, weight_arcsec: float, site: tuple[float, float] | None,
-                    table: _Rows | None, labels: dict[int, str], cut: set[int]) -> pd.DataFrame:
-    """One file's rows; its segments are numbered on from those in `labels`, which it extends."""
+@dataclass(frozen=True)
+class TimelineBins:
+    """One file's bins as its gyro samples and events give them, before its readings are matched."""
+
+    time_s: np.ndarray     # bin centre, s since the switch-on
+    rate_dph: np.ndarray
+    bench_t: np.ndarray    # bench s of the bin centre
+    left_out: np.ndarray   # bool: in a switch-on cut short by a kill (MIN_CUT_POWER_ON_S)
+    moves: list[tuple[float, float]]   # bench s, widened by the settle margin
+    holds: list[tuple[float, float]]   # bench s: holds and pauses
+    segments: list[tuple[float, float, int]]   # bench s from, to, segment number
+    bin_s: float
+
+
+@dataclass(frozen=True)
+class Readings:
+    """A file's readings (or the window of them a block needs), sorted as ReadingRows.sort sorts them."""
+
+    temperatures: np.ndarray   # (bench s, T1, T2, housing degC)
+    table: np.ndarray          # the file's own read-backs: motion
+    held_table: np.ndarray | None   # the read-backs held at each bin (the file's, or the one before's)
+    logger: dict[str, np.ndarray]   # channel -> (bench s, degC), in order of first appearance
+
+
+def timeline_readings(tl: FileTimeline, held_table: "ReadingRows | None") -> Readings:
+    return Readings(tl.temperatures.sort(), tl.table.sort(), held_table.sort() if held_table else None,
+                    {name: rows.sort(keys=1) for name, rows in tl.logger.items()})
+
+
+def timeline_bins(tl: FileTimeline, weight_arcsec: float, cut: set[int], labels: dict[int, str]) -> TimelineBins:
+    """One file's bins; its segments are numbered on from those in `labels`, which it extends."""
     epochs = [_epoch_columns(e, weight_arcsec) for e in tl.epochs]
     time_s, rate, bench_t = (_joined(column) for column in zip(*epochs, strict=True))
     left_out = _joined([np.full(len(c[0]), id(e) in cut) for c, e in zip(epochs, tl.epochs, strict=True)])
     del epochs   # the periods' arrays: copied into the joined ones when there are several
-    frame = pd.DataFrame({"time_s": time_s, "rate_dph": rate}, copy=False)
-    _add_temperatures(frame, bench_t, tl.temperatures)
-    _add_logger(frame, bench_t, tl.logger)
-    if site is not None and table:
-        _add_omega0(frame, bench_t, table, site)
     # Moves are known exactly from the runner's events (move_start .. orientation); the read-backs catch
     # motion the events do not announce. Both widened by the settle margin.
     reach = 0.5 * tl.bin_s + MOVE_MARGIN_S
     moves = [(a - reach, b + reach) for a, b in _intervals(tl.events, ("move_start",), ("orientation",))]
-    moving = _table_moving(bench_t, tl.table, tl.bin_s) | _in_intervals(bench_t, moves)
-    held = _in_intervals(bench_t, _intervals(tl.events, ("hold", "pause"), ("resume",)))
-    frame["segment"] = _segments(bench_t, tl.events, labels)
+    return TimelineBins(time_s, rate, bench_t, left_out, moves, _intervals(tl.events, ("hold", "pause"), ("resume",)),
+                        _segment_spans(tl.events, labels), tl.bin_s)
+
+
+def frame_rows(bins: TimelineBins, rows: slice, readings: Readings, site: tuple[float, float] | None
+               ) -> pd.DataFrame:
+    """The canonical frame's `rows` of one file (index from 0): the readings must hold those the rows
+    meet (each bin's neighbours in time, and the table's within the settle margin)."""
+    bench_t = bins.bench_t[rows]
+    frame = pd.DataFrame({"time_s": bins.time_s[rows], "rate_dph": bins.rate_dph[rows]},
+                         copy=not (rows == slice(None)))   # a block is the caller's to change
+    _add_temperatures(frame, bench_t, readings.temperatures)
+    _add_logger(frame, bench_t, readings.logger)
+    if site is not None and readings.held_table is not None:
+        _add_omega0(frame, bench_t, readings.held_table, site)
+    moving = _table_moving(bench_t, readings.table, bins.bin_s) | _in_intervals(bench_t, bins.moves)
+    held = _in_intervals(bench_t, bins.holds)
+    frame["segment"] = _segment_column(bench_t, bins.segments)
     frame["held"] = held   # a hold or pause: not valid whether the table stands or turns
     finite = np.logical_and.reduce([np.isfinite(frame[c].to_numpy()) for c in REQUIRED_COLUMNS])
-    frame["valid"] = ~moving & ~held & ~left_out & finite
+    frame["valid"] = ~moving & ~held & ~bins.left_out[rows] & finite
     return frame
 
 
-def _joined_frame(parts: list[pd.DataFrame]) -> pd.DataFrame:
+def joined_frame(parts: list[pd.DataFrame]) -> pd.DataFrame:
     """The files' rows end to end, as pd.concat(parts, ignore_index=True) joins them (columns in order
     of first appearance; a column a file lacks, a logger channel or the table's, NaN there), made
     column by column, each file's column let go once joined: a resumed run's frame is never held twice."""
@@ -688,7 +785,7 @@ def _joined(pieces: Sequence[np.ndarray]) -> np.ndarray:
     return pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
 
 
-def _site(rec: _Recording, path: Path) -> tuple[float, float] | None:
+def recording_site(rec: _Recording, path: Path) -> tuple[float, float] | None:
     """(latitude, fixture tilt) in deg for Omega_0; None (with a warning) when the data cannot give it."""
     bench = rec.metadata.get(META_BENCH, {})
     if (not any(tl.table for tl in rec.timelines) or "site_latitude_deg" not in bench
@@ -744,44 +841,41 @@ def _epoch_columns(epoch: _Binner, weight_arcsec: float) -> tuple[np.ndarray, np
     return uptime, rate, bench_t
 
 
-def _add_temperatures(frame: pd.DataFrame, bench_t: np.ndarray, temps: _Rows) -> None:
+def _add_temperatures(frame: pd.DataFrame, bench_t: np.ndarray, tt: np.ndarray) -> None:
     """Sensor readings interpolated at each bin (NaN where the file has none around it)."""
-    tt = temps.sort()
     for i, column in enumerate(("t1_c", "t2_c", "housing_c"), start=1):
         frame[column] = (np.interp(bench_t, tt[:, 0], tt[:, i], left=np.nan, right=np.nan) if len(tt)
                          else np.full(len(bench_t), np.nan))
 
 
-def _add_logger(frame: pd.DataFrame, bench_t: np.ndarray, channels: dict[str, _Rows]) -> None:
+def _add_logger(frame: pd.DataFrame, bench_t: np.ndarray, channels: dict[str, np.ndarray]) -> None:
     """Each logger channel as a column logger.<name>, interpolated at each bin; before its first and
     after its last reading in the file the nearest is held (the logger is polled with the chamber,
     through the whole recording, but its first poll may come a poll interval after the first gyro
     sample). A broken sensor's readings (null) are bridged from its good neighbours, and the run held
     while it was broken (bench.engine.holds.LoggerSensorBroken), so those rows are not valid."""
-    for name, readings in channels.items():   # in the order the channels first appear
-        tt = readings.sort(keys=1)   # by time only, as the readings came: a tie keeps its order
+    for name, tt in channels.items():   # in the order the channels first appear; sorted by time only,
+        # as the readings came: a tie keeps its order
         frame[f"{LOGGER_PREFIX}{name}"] = (np.interp(bench_t, tt[:, 0], tt[:, 1]) if len(tt)
                                            else np.full(len(bench_t), np.nan))
 
 
-def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, table: _Rows, site: tuple[float, float]) -> None:
+def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, tb: np.ndarray, site: tuple[float, float]) -> None:
     """Each bin's table read-back (held until the next) and the Earth rate it sees, worked out once
     per read-back and picked per bin: elementwise, so the same numbers, and a run polled less often
     than it is binned (the 684 h benchmark unit: every 10 s) makes a fraction of the temporaries."""
-    tb = table.sort()
     i = np.clip(np.searchsorted(tb[:, 0], bench_t, side="right") - 1, 0, len(tb) - 1)
     frame["outer_deg"], frame["inner_deg"] = tb[i, 1], tb[i, 2]   # read-back, for Omega_0's budget
     frame["outer_rate_dps"] = tb[i, 3]   # read-back, held: a rate plateau's input (scale factor)
     frame["omega0_dph"] = earth.earth_rate_projection(tb[:, 1], tb[:, 2], *site)[i]
 
 
-def _table_moving(bench_t: np.ndarray, table: _Rows, bin_s: float) -> np.ndarray:
+def _table_moving(bench_t: np.ndarray, tb: np.ndarray, bin_s: float) -> np.ndarray:
     """Bins whose span, widened by the settle margin, meets a table read-back showing motion
     (a read-back holds until the next one). By row chunks: five index arrays a row otherwise."""
     moving = np.zeros(len(bench_t), dtype=bool)
-    if not table:
+    if not len(tb):
         return moving
-    tb = table.sort()
     turning = np.maximum(np.abs(tb[:, 3]), np.abs(tb[:, 4])) > TABLE_MOVING_DPS
     seen = np.concatenate(([0], np.cumsum(turning)))        # moving read-backs before index i
     reach = 0.5 * bin_s + MOVE_MARGIN_S
@@ -815,10 +909,10 @@ def _in_intervals(bench_t: np.ndarray, spans: list[tuple[float, float]]) -> np.n
     return mask
 
 
-def _segments(bench_t: np.ndarray, events: list, labels: dict[int, str]) -> np.ndarray:
-    """Integer segment per bin of one file from its segment_start/segment_end events paired by name,
-    numbered on from `labels` (extended). A segment a kill cut keeps its data up to the file's end."""
-    seg = np.full(len(bench_t), NO_SEGMENT, dtype=np.int64)
+def _segment_spans(events: list, labels: dict[int, str]) -> list[tuple[float, float, int]]:
+    """One file's segments from its segment_start/segment_end events paired by name, numbered on from
+    `labels` (extended); a later span wins where spans overlap. A segment a kill cut keeps its data up
+    to the file's end."""
     open_at: dict[str, float] = {}
     spans = []
     for t, kind, label in sorted(events):
@@ -827,8 +921,16 @@ def _segments(bench_t: np.ndarray, events: list, labels: dict[int, str]) -> np.n
         elif kind == "segment_end" and label in open_at:
             spans.append((open_at.pop(label), t, label))
     spans += [(t, np.inf, label) for label, t in open_at.items()]
+    numbered = []
     for a, b, label in sorted(spans):
-        number = len(labels)
-        labels[number] = label
+        numbered.append((a, b, len(labels)))
+        labels[len(labels)] = label
+    return numbered
+
+
+def _segment_column(bench_t: np.ndarray, spans: list[tuple[float, float, int]]) -> np.ndarray:
+    """Integer segment per bin (NO_SEGMENT outside the spans)."""
+    seg = np.full(len(bench_t), NO_SEGMENT, dtype=np.int64)
+    for a, b, number in spans:
         seg[(bench_t >= a) & (bench_t < b)] = number
     return seg

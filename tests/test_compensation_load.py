@@ -10,7 +10,8 @@ import pytest
 import compensation as comp
 from bench.recording.recorder import Recorder
 from compensation import earth
-from compensation.load import _json_message, load_mcap
+from compensation.load import json_message, load_mcap
+from compensation.recording_blocks import RecordingBlocks
 from compensation.schema import META_BENCH, META_GYRO, META_UNIT
 from compensation.synthetic import model4_run
 from tests.support.recorded_runs import write_orientation
@@ -181,6 +182,67 @@ def test_a_recording_loads_and_fits_to_the_true_coefficients(tmp_path) -> None:
     assert {c.name: c.value for c in fitted.coefficients}["K1"] == pytest.approx(0.08, rel=0.05)
 
 
+# --- read by blocks (compensation.recording_blocks) --------------------------------------------------
+
+def joined_blocks(files, rows: int) -> tuple[RecordingBlocks, pd.DataFrame]:
+    blocks = RecordingBlocks(files, rows=rows)
+    pieces = list(blocks)
+    assert all(len(b) <= rows for b in pieces)
+    return blocks, pd.concat(pieces)
+
+
+def test_a_recording_read_by_blocks_is_the_loaded_frame_bit_for_bit(tmp_path, truth) -> None:
+    # holds, moves read back and announced, segments, two read-backs stamped alike, a logger channel
+    # and one whose sensor reads null throughout
+    record(tmp_path / "recording.mcap", truth, logger={"ch101": 21.5, "ch103": None},
+           events=[(100.0, "segment_start", "N"), (900.0, "hold", "chamber_band"), (950.0, "resume", ""),
+                   (1000.0, "segment_end", "N"), (1990.0, "move_start", ""), (2030.0, "orientation", "E"),
+                   (2100.0, "segment_start", "E")],
+           table=[(0.0, 0.0, 0.0, 0.0, 0.0), (2000.0, 10.0, 0.0, 10.0, 0.0), (2010.0, 90.0, 0.0, 0.0, 0.0),
+                  (2010.0, 0.0, 0.0, 0.0, 0.0), (2600.0, 90.0, 0.0, 0.0, 0.0)])
+    whole = load_mcap([tmp_path / "recording.mcap"])
+    for rows in (7, 500, 10 ** 6):   # 7: the window moves by a few rows at a time
+        blocks, joined = joined_blocks([tmp_path / "recording.mcap"], rows)
+        assert blocks.streamed and blocks.columns == list(whole.columns)
+        pd.testing.assert_frame_equal(joined, whole, check_exact=True)
+    assert list(blocks) and pd.concat(blocks).equals(joined)   # read anew, the same rows
+    assert (~whole["valid"]).sum() > 50 and whole.attrs["segment_labels"] == {0: "N", 1: "E"}
+
+
+def test_a_resumed_run_read_by_blocks_joins_its_files_as_the_load_does(tmp_path, truth) -> None:
+    first, second = truth.iloc[:1800], truth.iloc[1800:]
+    record(tmp_path / "recording.mcap", first, logger={"ch101": 21.5},
+           events=[(600.0, "segment_start", "N"), (1000.0, "hold", "chamber_alarm")])
+    record(tmp_path / "recording-001.mcap", second, start_s=1800.0, table=((1800.0, 0.0, 0.0, 0.0, 0.0),),
+           logger={"ch102": 22.5, "ch101": 21.0}, events=[(1810.0, "segment_start", "N")])
+    files = [tmp_path / "recording.mcap", tmp_path / "recording-001.mcap"]
+    whole = load_mcap(files)
+    blocks, joined = joined_blocks(files, 1000)
+    pd.testing.assert_frame_equal(joined, whole, check_exact=True)
+    assert [len(b) for b in blocks] == [1000, 800, 1000, 800]   # a block never spans two files
+    assert next(iter(blocks)).attrs["segment_labels"] == whole.attrs["segment_labels"] == {0: "N", 1: "N"}
+
+
+def test_readings_out_of_bench_time_order_are_loaded_whole_and_still_read_by_blocks(tmp_path, truth) -> None:
+    record(tmp_path / "recording.mcap", truth,
+           table=[(0.0, 0.0, 0.0, 0.0, 0.0), (2600.0, 90.0, 0.0, 0.0, 0.0), (1800.0, 45.0, 0.0, 0.0, 0.0)])
+    blocks, joined = joined_blocks([tmp_path / "recording.mcap"], 700)
+    assert not blocks.streamed
+    pd.testing.assert_frame_equal(joined, load_mcap([tmp_path / "recording.mcap"]), check_exact=True)
+
+
+def test_a_recording_read_by_blocks_is_refused_and_warned_of_as_the_load_does(tmp_path, truth) -> None:
+    path = tmp_path / "recording.mcap"
+    record(path, truth)
+    path.write_bytes(path.read_bytes()[: int(path.stat().st_size * 0.6)])
+    with pytest.warns(comp.LoadWarning, match="ends early"):
+        RecordingBlocks([path])
+    with Recorder(tmp_path / "empty.mcap", metadata=META, attachments=[], start_s=T0):
+        pass
+    with pytest.raises(comp.LoadError, match="no /gyro/samples messages"):
+        RecordingBlocks([tmp_path / "empty.mcap"])
+
+
 # --- CSV -------------------------------------------------------------------------------------------
 
 def write_csv(path, frame: pd.DataFrame) -> None:
@@ -254,4 +316,4 @@ def test_a_non_positive_frame_rate_is_refused_naming_it(tmp_path) -> None:
     b'{"t":5e-324,"temperature_c":{"ch101":null,"ch102":21.5}}', b'{"t":1,"air_c":NaN}', b'{"t":-Infinity}',
     b'{"t":1e400}', b'{"label":"\\ud800"}', b'{"a":1,"b":2,"a":3}', b'{"t":18446744073709551615}'])
 def test_a_json_message_is_read_as_json_loads_reads_it(data) -> None:
-    assert repr(_json_message(data)) == repr(json.loads(data))
+    assert repr(json_message(data)) == repr(json.loads(data))

@@ -16,9 +16,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "(= rate - Omega_0 - B_TC, deg/h) per sample, so anyone can check the result; "
                     "then, when the data has them, segment (number, -1 outside segments), "
                     "segment_name (the procedure's segment name, empty outside segments), valid "
-                    "(False on holds and table moves) and, with several inputs, run. A CSV is read "
-                    "block by block (memory does not grow with its length; its checks run before a row "
-                    "is written); a recording is loaded, then applied block by block.")
+                    "(False on holds and table moves) and, with several inputs, run. Inputs are read "
+                    "block by block: a CSV's checks run before a row is written, a recording's samples "
+                    "are binned first (25 B a row held) and its temperatures and table read-backs are "
+                    "read as a stream.")
     parser.add_argument("calibration", type=Path, help="calibration.json written by bench fit")
     parser.add_argument("inputs", nargs="+", type=Path, metavar="FILE_OR_RUN")
     parser.add_argument("--out", type=Path, default=Path("compensated.csv"),
@@ -94,13 +95,16 @@ def output_columns(sources: list, several: bool) -> list[str]:
 
 
 def open_source(path: Path, args: argparse.Namespace, mapping: dict):
-    """A CSV streams from disk; a recording is loaded (its frame), then streamed from memory."""
-    from compensation import load
+    """A CSV or a recording, read from disk block by block (checked, and a recording's samples
+    binned, before the first row is written)."""
     from compensation.csv_blocks import CsvBlocks
-    from compensation.streamed_inputs import FrameBlocks
-    if path.suffix.lower() == ".csv" and path.is_file():
+    from compensation.load import recording_of
+    from compensation.recording_blocks import RecordingBlocks
+    recording = recording_of(path)
+    if recording is None:
         return CsvBlocks(path, column_map=mapping, rows=CSV_BLOCK_ROWS)
-    return FrameBlocks(load(path, rate_hz=args.rate_hz, column_map=mapping))
+    files, name = recording
+    return RecordingBlocks(files, rate_hz=args.rate_hz, name=name)
 
 
 def run(args: argparse.Namespace) -> int:
