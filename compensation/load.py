@@ -20,7 +20,7 @@ import array
 import hashlib
 import json
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -457,33 +457,6 @@ class ReadingRows:
             self._chunks, self._sorted_by = [rows[np.lexsort(rows.T[:keys][::-1])]], (keys,)
         return self._chunks[0]
 
-    def keep_from(self, t: float, keys: int | None = None) -> None:
-        """Drop the rows a bin at bench time `t` or later cannot need: those before the last row at
-        or before `t` and the rows tied with it in time (so a later sort orders that tie as before)."""
-        rows = self.sort(keys)
-        before = np.searchsorted(rows[:, 0], t, side="right") - 1
-        if before > 0:
-            self._chunks = [rows[np.searchsorted(rows[:, 0], rows[before, 0], side="left"):].copy()]
-
-
-class ReadingTally:
-    """A topic's readings counted, not kept (the first pass of a recording read by blocks): how many,
-    and whether they came in bench-time order, which reading them again as a stream relies on."""
-
-    def __init__(self, width: int):
-        self.width = width
-        self.count = 0
-        self.in_order = True
-        self._last_t = -np.inf
-
-    def append(self, row: tuple) -> None:
-        self.count += 1
-        self.in_order = self.in_order and row[0] >= self._last_t   # NaN is out of order
-        self._last_t = row[0]
-
-    def __len__(self) -> int:
-        return self.count
-
 
 class FileTimeline:
     """What one recording file holds. Each file is a timeline of its own: segments, holds and moves
@@ -491,15 +464,15 @@ class FileTimeline:
     by bench time within it only, so a resumed run whose clock restarted behind the file before
     (recordings made before resumes kept bench time monotonic) still loads right."""
 
-    def __init__(self, bin_s: float, readings: type[ReadingRows] | type[ReadingTally] = ReadingRows):
+    def __init__(self, bin_s: float, readings: Callable[[int], ReadingRows] = ReadingRows):
         self.bin_s = bin_s
-        self.readings = readings       # how the temperatures, table and logger readings are taken
+        self.readings = readings   # keeps a kind of reading of `width` numbers (append, len): ReadingRows here
         self.epochs: list[_Binner] = []
         self.temperatures = readings(4)   # bench time s, T1, T2, housing degC
         self.table = readings(5)          # bench time s, outer, inner deg, outer, inner rate deg/s
         self.events: list[tuple[float, str, str]] = []   # a few a segment: kept as tuples
         self.chamber = ReadingRows(2)        # bench time s, air degC
-        self.logger: dict[str, ReadingRows | ReadingTally] = {}   # channel -> (bench time s, degC) of its good readings
+        self.logger: dict[str, ReadingRows] = {}   # channel -> (bench time s, degC) of its good readings
 
     def take_block(self, block: SampleBlock) -> None:
         epoch = self.epochs[-1] if self.epochs else None
@@ -520,7 +493,9 @@ class FileTimeline:
             self.chamber.append((m["t"], m["air_c"]))
         elif topic == "/logger/temperatures":
             for name, value in m["temperature_c"].items():   # a broken sensor reads null
-                readings = self.logger.setdefault(name, self.readings(2))
+                if name not in self.logger:   # in the order the channels first appear
+                    self.logger[name] = self.readings(2)
+                readings = self.logger[name]
                 if value is not None:
                     readings.append((m["t"], value))
 
@@ -528,7 +503,7 @@ class FileTimeline:
 class _Recording:
     """Everything one pass over the MCAP files collects: a timeline per file, gyro samples binned."""
 
-    def __init__(self, bin_s: float, readings: type[ReadingRows] | type[ReadingTally] = ReadingRows):
+    def __init__(self, bin_s: float, readings: Callable[[int], ReadingRows] = ReadingRows):
         self.bin_s = bin_s
         self.readings = readings
         self.timelines: list[FileTimeline] = []
@@ -649,12 +624,12 @@ def load_mcap(files: list[Path], *, rate_hz: float = 1.0, name: str = "") -> pd.
 
 
 def read_recording(files: Sequence[Path], rate_hz: float,
-                   readings: "type[ReadingRows] | type[ReadingTally] | None" = None) -> "_Recording":
+                   readings: Callable[[int], ReadingRows] = ReadingRows) -> "_Recording":
     """One pass over the files, refused as load_mcap refuses them; the readings kept (`ReadingRows`, the
-    default) or only counted (`ReadingTally`)."""
+    default) or by what `readings` makes of each kind of them."""
     if not 0 < rate_hz < float("inf"):
         raise ValueError(f"rate_hz (the canonical frame's rate, Hz) must be a positive number, got {rate_hz}")
-    rec = _Recording(1.0 / rate_hz, readings or ReadingRows)
+    rec = _Recording(1.0 / rate_hz, readings)
     for path in files:
         rec.next_file()
         _read_file(Path(path), rec)

@@ -209,6 +209,13 @@ def test_a_recording_read_by_blocks_is_the_loaded_frame_bit_for_bit(tmp_path, tr
     assert (~whole["valid"]).sum() > 50 and whole.attrs["segment_labels"] == {0: "N", 1: "E"}
 
 
+def test_temperatures_stamped_alike_are_read_by_blocks_as_the_load_sorts_them(tmp_path, truth) -> None:
+    # twenty readings a stamp, 20 s apart: a block's window ends inside a tie, which it must take whole
+    record(tmp_path / "recording.mcap", truth.assign(time_s=np.floor(truth["time_s"] / 20.0) * 20.0))
+    whole = load_mcap([tmp_path / "recording.mcap"])
+    pd.testing.assert_frame_equal(joined_blocks([tmp_path / "recording.mcap"], 7)[1], whole, check_exact=True)
+
+
 def test_a_resumed_run_read_by_blocks_joins_its_files_as_the_load_does(tmp_path, truth) -> None:
     first, second = truth.iloc[:1800], truth.iloc[1800:]
     record(tmp_path / "recording.mcap", first, logger={"ch101": 21.5},
@@ -221,6 +228,18 @@ def test_a_resumed_run_read_by_blocks_joins_its_files_as_the_load_does(tmp_path,
     pd.testing.assert_frame_equal(joined, whole, check_exact=True)
     assert [len(b) for b in blocks] == [1000, 800, 1000, 800]   # a block never spans two files
     assert next(iter(blocks)).attrs["segment_labels"] == whole.attrs["segment_labels"] == {0: "N", 1: "N"}
+
+
+def test_a_resumed_file_without_read_backs_read_by_blocks_holds_the_table_of_the_file_before(tmp_path, truth) -> None:
+    first, second = truth.iloc[:1800], truth.iloc[1800:]
+    record(tmp_path / "recording.mcap", first, table=[(0.0, 0.0, 0.0, 0.0, 0.0), (1700.0, 90.0, 0.0, 0.0, 0.0)])
+    record(tmp_path / "recording-001.mcap", second, start_s=1800.0, table=())
+    files = [tmp_path / "recording.mcap", tmp_path / "recording-001.mcap"]
+    whole = load_mcap(files)
+    blocks, joined = joined_blocks(files, 600)
+    assert blocks.streamed
+    pd.testing.assert_frame_equal(joined, whole, check_exact=True)
+    assert whole["outer_deg"].iloc[-1] == 90.0
 
 
 def test_readings_out_of_bench_time_order_are_loaded_whole_and_still_read_by_blocks(tmp_path, truth) -> None:
