@@ -616,6 +616,7 @@ def load_mcap(files: list[Path], *, rate_hz: float = 1.0, name: str = "") -> pd.
         if tl.epochs:
             bins = timeline_bins(tl, weight_arcsec, cut, labels)
             parts.append(frame_rows(bins, slice(None), timeline_readings(tl, tl.table or table_before), site))
+            del bins   # its bench times: not held while the next file's bins are made
         table_before = tl.table or table_before   # the table stays where it was while nothing records
     frame = joined_frame(parts)
     warn_lost_frames(rec, files)
@@ -802,11 +803,12 @@ def _epoch_columns(epoch: _Binner, weight_arcsec: float) -> tuple[np.ndarray, np
     """time_s, rate_dph and bench time (s) of the power-on period's bins with enough exposure."""
     pulses, exposure_s = epoch.take_sums()
     keep = np.flatnonzero(exposure_s >= MIN_EXPOSURE * epoch.bin_s)
-    uptime = (keep + 0.5) * epoch.bin_s              # bin centre, s since switch-on
     # pulses * arcsec / s of exposure = arcsec/s, which is deg/h
     exposure_s = np.round(exposure_s[keep], 9)   # sums of dt carry float dust
     rate = pulses[keep] * weight_arcsec / exposure_s
-    del pulses, exposure_s, keep
+    del pulses, exposure_s   # every bin's sums: let go before the kept bins' times are made
+    uptime = (keep + 0.5) * epoch.bin_s              # bin centre, s since switch-on
+    del keep
     order = np.argsort(epoch.block_uptime)
     bench_t = np.interp(uptime, np.asarray(epoch.block_uptime)[order], np.asarray(epoch.block_t)[order],
                         left=np.nan, right=np.nan)
