@@ -221,3 +221,23 @@ def test_fit_with_the_temporary_folder_full_exits_6_naming_it_and_tmpdir(csvs, t
     assert "set TMPDIR to a folder with room" in done.stderr and "software error" not in done.stderr
     assert not (tmp_path / "c.json").exists()
     assert [p.name for p in tmp_path.iterdir()] == []   # the fit's temporary folder went with the error
+
+
+def test_apply_of_a_recording_with_the_temporary_folder_full_exits_6_naming_tmpdir(tmp_path) -> None:
+    """A recording's bins and readings wait in TMPDIR while it is read: a folder that refuses them
+    (a 128 KiB file size limit) is named in one error line, and neither output nor scratch is left."""
+    run = write_sweep(tmp_path / "runs", hours=2.0)
+    calibration = write_calibration_from(run, tmp_path / "calibration.json", model="3")
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    script = ("import resource, signal, sys\n"
+              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+              "resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 17, 1 << 17))\n"
+              "from bench.cli import main\n"
+              f"sys.exit(main(['apply', {str(calibration)!r}, {str(run)!r}, "
+              f"'--out', {str(tmp_path / 'out.csv')!r}]))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          env={**os.environ, "TMPDIR": str(scratch)}, timeout=120)
+    assert done.returncode == 6, done.stderr
+    assert "set TMPDIR to a folder with room" in done.stderr and "software error" not in done.stderr
+    assert not (tmp_path / "out.csv").exists() and list(scratch.iterdir()) == []

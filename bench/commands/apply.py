@@ -17,9 +17,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "then, when the data has them, segment (number, -1 outside segments), "
                     "segment_name (the procedure's segment name, empty outside segments), valid "
                     "(False on holds and table moves) and, with several inputs, run. Inputs are read "
-                    "block by block: a CSV's checks run before a row is written, a recording's samples "
-                    "are binned first (25 B a row held) and its temperatures and table read-backs are "
-                    "read as a stream.")
+                    "block by block, checked before a row is written: a recording's samples are "
+                    "binned and its readings kept in the temporary folder (TMPDIR) meanwhile.")
     parser.add_argument("calibration", type=Path, help="calibration.json written by bench fit")
     parser.add_argument("inputs", nargs="+", type=Path, metavar="FILE_OR_RUN")
     parser.add_argument("--out", type=Path, default=Path("compensated.csv"),
@@ -128,6 +127,9 @@ def run(args: argparse.Namespace) -> int:
     except (comp.LoadError, ValueError, KeyError) as failure:
         print(f"error: {failure}", file=sys.stderr)
         return ExitCode.BAD_INPUT
+    except ScratchError as failure:   # a recording's bins and readings go to TMPDIR while it is read
+        print(f"error: {failure}", file=sys.stderr)
+        return ExitCode.ERROR
     several = len(sources) > 1
     try:
         out = CompensatedCsv(args.out, output_columns(sources, several))
