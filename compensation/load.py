@@ -330,7 +330,7 @@ def _refuse_cells(path: Path, name: str, text: pd.Series, bad_mask: np.ndarray, 
 
 # --- MCAP -----------------------------------------------------------------------------------------
 
-class _Binner:
+class PeriodBinner:
     """Sums gyro pulses and exposure time into fixed uptime bins for one power-on period, a few
     million samples at a time. A sample covers (end - dt, end] and counts in the bin k holding its
     end, (k*bin, (k+1)*bin]. Within a block the bin only grows with the sample, so a block is cut
@@ -339,6 +339,7 @@ class _Binner:
 
     def __init__(self, bin_s: float):
         self.bin_s = bin_s
+        self.base = 0   # the bin pulses[0] and exposure_s[0] sum (a subclass hands earlier ones on)
         self.pulses = np.zeros(0)
         self.exposure_s = np.zeros(0)
         self.block_t = array.array("d")      # bench time of each block's first sample, s
@@ -351,14 +352,34 @@ class _Binner:
     def add(self, t: float, uptime0: float, dt: float, pulses: np.ndarray) -> None:
         if not len(pulses):
             return
-        self.block_t.append(t)
-        self.block_uptime.append(uptime0)
+        self._head(t, uptime0)
         self._heads.append((uptime0, dt, len(pulses)))
         self._parts.append(pulses)
         self._buffered += len(pulses)
         self.end_uptime = uptime0 + (len(pulses) - 1) * dt
         if self._buffered >= _FLUSH_SAMPLES:
             self.flush()
+
+    def _head(self, t: float, uptime0: float) -> None:
+        """Keep a block's first sample's bench time and uptime (s)."""
+        self.block_t.append(t)
+        self.block_uptime.append(uptime0)
+
+    @property
+    def first_uptime(self) -> float:
+        return self.block_uptime[0]
+
+    @property
+    def first_t(self) -> float:
+        return self.block_t[0]
+
+    def offset(self) -> float:
+        """Bench time of the switch-on, s since epoch: the median over the period's blocks."""
+        return float(np.nanmedian(np.asarray(self.block_t) - np.asarray(self.block_uptime)))
+
+    def end(self) -> None:
+        """The period is over (switched on again, or its file ended): no more blocks."""
+        self.flush()
 
     def take_sums(self) -> tuple[np.ndarray, np.ndarray]:
         """(pulses, exposure s) per bin, handed over once: the binner keeps no reference, so the
@@ -397,6 +418,7 @@ class _Binner:
         k = self._bin(u0[block], dt[block], runs - (np.cumsum(n) - n)[block])
         sums = np.add.reduceat(np.concatenate(self._parts), runs, dtype=np.int64)
         exposure = np.diff(runs, append=self._buffered) * dt[block]
+        k -= self.base
         size = int(k.max()) + 1
         if size > len(self.pulses):
             grow = max(size, 2 * len(self.pulses))
@@ -464,10 +486,12 @@ class FileTimeline:
     by bench time within it only, so a resumed run whose clock restarted behind the file before
     (recordings made before resumes kept bench time monotonic) still loads right."""
 
-    def __init__(self, bin_s: float, readings: Callable[[int], ReadingRows] = ReadingRows):
+    def __init__(self, bin_s: float, readings: Callable[[int], ReadingRows] = ReadingRows,
+                 binner: Callable[[float], PeriodBinner] = PeriodBinner):
         self.bin_s = bin_s
         self.readings = readings   # keeps a kind of reading of `width` numbers (append, len): ReadingRows here
-        self.epochs: list[_Binner] = []
+        self.binner = binner       # bins a switch-on period's samples: PeriodBinner here
+        self.epochs: list[PeriodBinner] = []
         self.temperatures = readings(4)   # bench time s, T1, T2, housing degC
         self.table = readings(5)          # bench time s, outer, inner deg, outer, inner rate deg/s
         self.events: list[tuple[float, str, str]] = []   # a few a segment: kept as tuples
@@ -477,9 +501,16 @@ class FileTimeline:
     def take_block(self, block: SampleBlock) -> None:
         epoch = self.epochs[-1] if self.epochs else None
         if epoch is None or block.uptime_s < epoch.end_uptime - 0.5 * block.dt_s:
-            epoch = _Binner(self.bin_s)   # uptime went back: the gyro was switched on again
+            if epoch is not None:
+                epoch.end()
+            epoch = self.binner(self.bin_s)   # uptime went back: the gyro was switched on again
             self.epochs.append(epoch)
         epoch.add(block.t, block.uptime_s, block.dt_s, block.pulses)
+
+    def end(self) -> None:
+        """The file is read."""
+        if self.epochs:
+            self.epochs[-1].end()
 
     def take(self, topic: str, m: dict) -> None:
         if topic == "/gyro/temperature":
@@ -503,16 +534,17 @@ class FileTimeline:
 class _Recording:
     """Everything one pass over the MCAP files collects: a timeline per file, gyro samples binned."""
 
-    def __init__(self, bin_s: float, readings: Callable[[int], ReadingRows] = ReadingRows):
+    def __init__(self, bin_s: float, readings: Callable[[int], ReadingRows] = ReadingRows,
+                 binner: Callable[[float], PeriodBinner] = PeriodBinner):
         self.bin_s = bin_s
-        self.readings = readings
+        self.readings, self.binner = readings, binner
         self.timelines: list[FileTimeline] = []
         self.metadata: dict[str, dict[str, str]] = {}
         self.lost_frames = 0
         self.lost: list[dict] = []   # spans of messages lost to damage or a crash, per file
 
     def next_file(self) -> None:
-        self.timelines.append(FileTimeline(self.bin_s, self.readings))
+        self.timelines.append(FileTimeline(self.bin_s, self.readings, self.binner))
 
     def take_block(self, block: SampleBlock) -> None:
         self.lost_frames += block.lost
@@ -624,16 +656,17 @@ def load_mcap(files: list[Path], *, rate_hz: float = 1.0, name: str = "") -> pd.
     return frame
 
 
-def read_recording(files: Sequence[Path], rate_hz: float,
-                   readings: Callable[[int], ReadingRows] = ReadingRows) -> "_Recording":
+def read_recording(files: Sequence[Path], rate_hz: float, readings: Callable[[int], ReadingRows] = ReadingRows,
+                   binner: Callable[[float], PeriodBinner] = PeriodBinner) -> "_Recording":
     """One pass over the files, refused as load_mcap refuses them; the readings kept (`ReadingRows`, the
-    default) or by what `readings` makes of each kind of them."""
+    default) or by what `readings` makes of each kind of them, each switch-on period binned by `binner`."""
     if not 0 < rate_hz < float("inf"):
         raise ValueError(f"rate_hz (the canonical frame's rate, Hz) must be a positive number, got {rate_hz}")
-    rec = _Recording(1.0 / rate_hz, readings)
+    rec = _Recording(1.0 / rate_hz, readings, binner)
     for path in files:
         rec.next_file()
         _read_file(Path(path), rec)
+        rec.timelines[-1].end()
     if not any(tl.epochs for tl in rec.timelines):
         raise LoadError(f"{', '.join(map(str, files))}: no /gyro/samples messages")
     if not any(tl.temperatures for tl in rec.timelines):
@@ -672,8 +705,8 @@ def cut_power_ons(rec: _Recording, files: list[Path]) -> set[int]:
     cut = set()
     for (tl, path), (following, _) in zip(with_samples, with_samples[1:], strict=False):
         last, first = tl.epochs[-1], following.epochs[0]
-        span_s = last.end_uptime - last.block_uptime[0]
-        if first.block_uptime[0] < last.end_uptime and span_s < MIN_CUT_POWER_ON_S:
+        span_s = last.end_uptime - last.first_uptime
+        if first.first_uptime < last.end_uptime and span_s < MIN_CUT_POWER_ON_S:
             cut.add(id(last))
             warnings.warn(LoadWarning(f"{path}: the last {span_s:.0f} s of gyro operation, a switch-on cut by "
                                       "the end of this recording and done again in the next, are left out of "
@@ -716,12 +749,16 @@ def timeline_bins(tl: FileTimeline, weight_arcsec: float, cut: set[int], labels:
     time_s, rate, bench_t = (_joined(column) for column in zip(*epochs, strict=True))
     left_out = _joined([np.full(len(c[0]), id(e) in cut) for c, e in zip(epochs, tl.epochs, strict=True)])
     del epochs   # the periods' arrays: copied into the joined ones when there are several
+    return TimelineBins(time_s, rate, bench_t, left_out, *timeline_spans(tl, labels), tl.bin_s)
+
+
+def timeline_spans(tl: FileTimeline, labels: dict[int, str]) -> tuple[list, list, list]:
+    """One file's moves, holds and segments (TimelineBins'), its segments numbered on from `labels`."""
     # Moves are known exactly from the runner's events (move_start .. orientation); the read-backs catch
     # motion the events do not announce. Both widened by the settle margin.
     reach = 0.5 * tl.bin_s + MOVE_MARGIN_S
     moves = [(a - reach, b + reach) for a, b in _intervals(tl.events, ("move_start",), ("orientation",))]
-    return TimelineBins(time_s, rate, bench_t, left_out, moves, _intervals(tl.events, ("hold", "pause"), ("resume",)),
-                        _segment_spans(tl.events, labels), tl.bin_s)
+    return moves, _intervals(tl.events, ("hold", "pause"), ("resume",)), _segment_spans(tl.events, labels)
 
 
 def frame_rows(bins: TimelineBins, rows: slice, readings: Readings, site: tuple[float, float] | None
@@ -783,8 +820,8 @@ def _chamber_profile(rec: _Recording) -> ChamberProfile:
         ref = next((t for t in rec.timelines[i:] if t.epochs), None) or \
             next(t for t in reversed(rec.timelines[:i]) if t.epochs)
         c = tl.chamber.sort()
-        starts = np.array([e.block_t[0] for e in ref.epochs])           # bench s
-        offsets = np.array([_uptime_offset(e) for e in ref.epochs])      # bench s at uptime 0
+        starts = np.array([e.first_t for e in ref.epochs])           # bench s
+        offsets = np.array([e.offset() for e in ref.epochs])         # bench s at uptime 0
         epoch = np.maximum(np.searchsorted(starts, c[:, 0], side="right") - 1, 0)
         times.append(c[:, 0] - offsets[epoch])
         airs.append(c[:, 1])
@@ -794,12 +831,7 @@ def _chamber_profile(rec: _Recording) -> ChamberProfile:
     return ChamberProfile(time_s=time_s, air_c=air_c)
 
 
-def _uptime_offset(epoch: _Binner) -> float:
-    """Bench time of the switch-on, s since epoch."""
-    return float(np.nanmedian(np.asarray(epoch.block_t) - np.asarray(epoch.block_uptime)))
-
-
-def _epoch_columns(epoch: _Binner, weight_arcsec: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _epoch_columns(epoch: PeriodBinner, weight_arcsec: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """time_s, rate_dph and bench time (s) of the power-on period's bins with enough exposure."""
     pulses, exposure_s = epoch.take_sums()
     keep = np.flatnonzero(exposure_s >= MIN_EXPOSURE * epoch.bin_s)
@@ -814,7 +846,7 @@ def _epoch_columns(epoch: _Binner, weight_arcsec: float) -> tuple[np.ndarray, np
                         left=np.nan, right=np.nan)
     # bins before the first block's sample or after the last: extrapolate with the same offset
     outside = np.flatnonzero(~np.isfinite(bench_t))
-    bench_t[outside] = uptime[outside] + _uptime_offset(epoch)
+    bench_t[outside] = uptime[outside] + epoch.offset()
     return uptime, rate, bench_t
 
 

@@ -24,8 +24,9 @@ import numpy as np
 import pandas as pd
 
 from compensation.load import (
+    MIN_EXPOSURE,
     MOVE_MARGIN_S,
-    FileTimeline,
+    PeriodBinner,
     Readings,
     TimelineBins,
     cut_power_ons,
@@ -36,10 +37,10 @@ from compensation.load import (
     read_recording,
     recording_attrs,
     recording_site,
-    timeline_bins,
+    timeline_spans,
     warn_lost_frames,
 )
-from compensation.row_file import RowsFile
+from compensation.row_file import RowFile, RowsFile
 from compensation.streamed_inputs import BLOCK_ROWS
 
 _CHUNK_ROWS = 4096   # readings buffered as tuples before they are written as one float64 chunk
@@ -103,16 +104,128 @@ class DiskReadings:
         self._rows.close()
 
 
+class NotStreamable(Exception):
+    """The recording breaks an order a stream relies on: it is loaded whole instead."""
+
+
+class StreamedBinner(PeriodBinner):
+    """A switch-on period's bins handed on to a file as soon as no later sample can fall in them, the
+    sums held only for the bins still open (PeriodBinner holds every bin until the period ends): after
+    each flush, the bins before the last block's first sample are done, and those whose centre lies
+    before that block's head get their bench time from the heads around them. The bins outside the
+    period's heads take its median clock offset at its end: the one bin before the first head is
+    written then, over the NaN it was written with, and the bins after the last head are written
+    last. The sums, flushes and arithmetic are PeriodBinner's, so the bins are load_mcap's bit for bit.
+    Blocks must come in uptime order (NotStreamable otherwise) and carry a bench time."""
+
+    def __init__(self, bin_s: float, *, workdir: Path):
+        super().__init__(bin_s)
+        self.bins = RowsFile(workdir, 4, prefix="bins-")   # bin centre uptime s, pulses, exposure s, bench t s
+        self._clock = RowFile(workdir, prefix="clock-")   # bench t - uptime of every block head, s
+        self._heads_u: list[float] = []   # the heads the open bins may need: uptime s
+        self._heads_t: list[float] = []   # and bench t s
+        self._pending_clock: list[float] = []
+        self._first: tuple[float, float] | None = None   # (uptime, bench t) of the first head
+        self._leading: list[int] = []   # rows written before the first head's time was known
+        self._offset = np.nan
+
+    def add(self, t: float, uptime0: float, dt: float, pulses: np.ndarray) -> None:
+        if len(pulses) and not dt > 0:
+            raise NotStreamable(f"a gyro block at uptime {uptime0} s with a sample interval of {dt} s")
+        super().add(t, uptime0, dt, pulses)
+
+    def _head(self, t: float, uptime0: float) -> None:
+        if self._heads_u and not uptime0 > self._heads_u[-1] or not np.isfinite(t):
+            raise NotStreamable(f"a gyro block at uptime {uptime0} s (bench time {t}) out of order")
+        if self._first is None:
+            self._first = (uptime0, t)
+        self._heads_u.append(uptime0)
+        self._heads_t.append(t)
+        self._pending_clock.append(t - uptime0)
+        if len(self._pending_clock) == _CHUNK_ROWS:
+            self._clock.append(np.array(self._pending_clock))
+            self._pending_clock = []
+
+    @property
+    def first_uptime(self) -> float:
+        return self._first[0]
+
+    @property
+    def first_t(self) -> float:
+        return self._first[1]
+
+    def offset(self) -> float:
+        return self._offset
+
+    def flush(self) -> None:
+        super().flush()
+        if self._heads_u:
+            # the bins before the last head's: no later sample falls in them, and each ends, so its
+            # centre lies, before that head
+            done = int(self._bin(np.array(self._heads_u[-1:]), np.ones(1), np.zeros(1, np.int64))[0])
+            self._hand_on(done, final=False)
+
+    def end(self) -> None:
+        super().end()
+        self._clock.append(np.array(self._pending_clock))
+        self._pending_clock = []
+        self._offset = float(np.nanmedian(self._clock[:]))   # one read of 8 B a block, at the period's end
+        self._clock.close()
+        self._hand_on(self.base + len(self.pulses), final=True)
+        for row in self._leading:
+            uptime, pulses, exposure_s, _ = self.bins[row:row + 1][0]
+            self.bins.write(row, np.array([[uptime, pulses, exposure_s, uptime + self._offset]]))
+        self._heads_u = self._heads_t = []
+
+    def _hand_on(self, done: int, final: bool) -> None:
+        """Write the bins from self.base up to `done` (excluded); `final`: the period's last ones."""
+        count = max(done - self.base, 0)
+        keep = np.flatnonzero(self.exposure_s[:count] >= MIN_EXPOSURE * self.bin_s)
+        exposure_s = np.round(self.exposure_s[keep], 9)   # as _epoch_columns rounds them
+        uptime = (keep + self.base + 0.5) * self.bin_s
+        bench_t = np.interp(uptime, self._heads_u, self._heads_t, left=np.nan, right=np.nan)
+        outside = ~np.isfinite(bench_t)
+        if not final:   # the bin before the first head: its offset comes at the end
+            self._leading += (len(self.bins) + np.flatnonzero(outside)).tolist()
+        else:
+            bench_t[outside] = uptime[outside] + self._offset
+        self.bins.append(np.column_stack((uptime, self.pulses[keep], exposure_s, bench_t)))
+        self.pulses, self.exposure_s = self.pulses[count:].copy(), self.exposure_s[count:].copy()
+        self.base += count
+        # the heads the bins still open need: from the last at or before the next bin's centre
+        first = max(int(np.searchsorted(self._heads_u, (self.base + 0.5) * self.bin_s, side="right")) - 1, 0)
+        del self._heads_u[:first], self._heads_t[:first]
+
+    def close(self) -> None:
+        self.bins.close()
+        self._clock.close()
+
+
 @dataclass(frozen=True)
 class _Part:
-    """One file with gyro samples: its bins (on disk) and its readings."""
+    """One file with gyro samples: its switch-on periods' bins on disk, and its readings."""
 
-    bins: RowsFile    # time_s, rate_dph, bench_t, left_out
-    spans: TimelineBins   # its events' spans (the arrays empty)
+    periods: list[tuple[RowsFile, bool]]   # bins, and whether the period is left out (cut by a kill)
+    spans: tuple[list, list, list]   # moves, holds, segments (TimelineBins')
+    bin_s: float
     temperatures: DiskReadings
     table: DiskReadings
     held_table: DiskReadings | None   # its own read-backs, or those of the file before it
     logger: dict[str, DiskReadings]
+
+    def __len__(self) -> int:
+        return sum(len(bins) for bins, _ in self.periods)
+
+    def bins(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """Rows [a, b) of the periods' bins end to end, and their left-out flags."""
+        rows, flags, start = [], [], 0
+        for bins, left_out in self.periods:
+            lo, hi = max(a - start, 0), min(b - start, len(bins))
+            if lo < hi:
+                rows.append(bins[lo:hi])
+                flags.append(np.full(hi - lo, left_out))
+            start += len(bins)
+        return (np.concatenate(rows), np.concatenate(flags)) if rows else (np.zeros((0, 4)), np.zeros(0, bool))
 
 
 class RecordingBlocks:
@@ -128,30 +241,54 @@ class RecordingBlocks:
         self.rows = rows
         files = [Path(f) for f in files]
         workdir = Path(workdir or tempfile.gettempdir())
-        rec = read_recording(files, rate_hz, partial(DiskReadings, workdir=workdir))
-        weight_arcsec = pulse_weight(rec, files)
-        self._site = recording_site(rec, files[0])   # warned of before the cut switch-ons, as load_mcap does
-        cut = cut_power_ons(rec, files)
-        labels: dict[int, str] = {}
         self._parts: list[_Part] = []
+        self._readings: list[DiskReadings] = []
+        self._frame = None
+        caught: list[warnings.WarningMessage] = []
+        try:
+            with warnings.catch_warnings(record=True) as caught:   # given on, unless load_mcap gives them
+                warnings.simplefilter("always")
+                try:
+                    self._read(files, rate_hz, name, workdir)
+                    self.streamed = all(r.in_order for r in self._readings)
+                except NotStreamable:
+                    self.streamed = False
+        except BaseException:   # a refusal: with the warnings load_mcap gives before it
+            self.close()
+            _warn_again(caught)
+            raise
+        if self.streamed:
+            _warn_again(caught)
+        else:
+            self.close()
+            self._parts, self._readings, self._periods = [], [], []
+            self._frame = load_mcap(files, rate_hz=rate_hz, name=name)   # its own warnings
+            self._attrs = dict(self._frame.attrs)
+        self.name = self._attrs["name"]
+        self._starts = np.cumsum([0, *(len(p) for p in self._parts)])
+        self.columns = list(joined_frame([self._rows_of(p, 0, 0) for p in self._parts]).columns
+                            if self._frame is None else self._frame.columns)
+
+    def _read(self, files: list[Path], rate_hz: float, name: str, workdir: Path) -> None:
+        rec = read_recording(files, rate_hz, partial(DiskReadings, workdir=workdir),
+                             partial(StreamedBinner, workdir=workdir))
         self._readings = [r for tl in rec.timelines for r in (tl.temperatures, tl.table, *tl.logger.values())]
         for r in self._readings:
             r.flush()
-        table_before, timed = None, True
+        self._periods = [e for tl in rec.timelines for e in tl.epochs]
+        self._weight_arcsec = pulse_weight(rec, files)
+        self._site = recording_site(rec, files[0])   # warned of before the cut switch-ons, as load_mcap does
+        cut = cut_power_ons(rec, files)
+        labels: dict[int, str] = {}
+        table_before = None
         for tl in rec.timelines:
             if tl.epochs:
-                bins = timeline_bins(tl, weight_arcsec, cut, labels)
-                timed &= bool(np.isfinite(bins.bench_t).all())
-                self._parts.append(_part(tl, bins, tl.table or table_before, workdir))
+                self._parts.append(_Part([(e.bins, id(e) in cut) for e in tl.epochs], timeline_spans(tl, labels),
+                                         tl.bin_s, tl.temperatures, tl.table, tl.table or table_before,
+                                         dict(tl.logger)))
             table_before = tl.table or table_before   # the table stays where it was while nothing records
         warn_lost_frames(rec, files)
         self._attrs = recording_attrs(rec, files, name, labels)
-        self.name = self._attrs["name"]
-        self.streamed = timed and all(r.in_order for r in self._readings)
-        self._frame = None if self.streamed else _quiet_load(files, rate_hz, name)
-        self._starts = np.cumsum([0, *(len(p.bins) for p in self._parts)])
-        self.columns = list(joined_frame([self._rows_of(p, 0, 0) for p in self._parts]).columns
-                            if self._frame is None else self._frame.columns)
 
     def __len__(self) -> int:
         return int(self._starts[-1])
@@ -162,8 +299,8 @@ class RecordingBlocks:
                 yield self._frame.iloc[start:start + self.rows]
             return
         for part, offset in zip(self._parts, self._starts, strict=False):
-            for a in range(0, len(part.bins), self.rows):
-                block = self._rows_of(part, a, min(a + self.rows, len(part.bins)))
+            for a in range(0, len(part), self.rows):
+                block = self._rows_of(part, a, min(a + self.rows, len(part)))
                 block.index = pd.RangeIndex(offset + a, offset + a + len(block))
                 if list(block.columns) != self.columns:
                     block = block.reindex(columns=self.columns)
@@ -172,10 +309,11 @@ class RecordingBlocks:
 
     def _rows_of(self, part: _Part, a: int, b: int) -> pd.DataFrame:
         """Rows [a, b) of one file, from its bins and the windows of its readings they meet."""
-        time_s, rate, bench_t, left_out = part.bins[a:b].T
-        bins = TimelineBins(time_s, rate, bench_t, left_out.astype(bool), part.spans.moves, part.spans.holds,
-                            part.spans.segments, part.spans.bin_s)
-        reach = 0.5 * part.spans.bin_s + MOVE_MARGIN_S   # the table's motion is looked for this far
+        rows, left_out = part.bins(a, b)
+        uptime, pulses, exposure_s, bench_t = rows.T
+        rate = pulses * self._weight_arcsec / exposure_s   # as _epoch_columns makes it
+        bins = TimelineBins(uptime, rate, bench_t, left_out, *part.spans, part.bin_s)
+        reach = 0.5 * part.bin_s + MOVE_MARGIN_S   # the table's motion is looked for this far
         first, last = (float(bench_t.min()) - reach, float(bench_t.max()) + reach) if b > a else (0.0, -1.0)
 
         def window(readings: DiskReadings, keys: int | None = None) -> np.ndarray:
@@ -187,25 +325,12 @@ class RecordingBlocks:
         return frame_rows(bins, slice(None), readings, self._site)
 
     def close(self) -> None:
-        for part in self._parts:
-            part.bins.close()
+        for period in getattr(self, "_periods", []):
+            period.close()
         for r in self._readings:
             r.close()
 
 
-def _part(tl: FileTimeline, bins: TimelineBins, held_table: DiskReadings | None, workdir: Path) -> _Part:
-    """One file's bins written to disk beside its readings."""
-    on_disk = RowsFile(workdir, 4, prefix="bins-")
-    columns = (bins.time_s, bins.rate_dph, bins.bench_t, bins.left_out)
-    for a in range(0, len(bins.time_s), BLOCK_ROWS):
-        on_disk.append(np.column_stack([c[a:a + BLOCK_ROWS] for c in columns]).astype(np.float64))
-    none = np.zeros(0)
-    spans = TimelineBins(none, none, none, none.astype(bool), bins.moves, bins.holds, bins.segments, bins.bin_s)
-    return _Part(on_disk, spans, tl.temperatures, tl.table, held_table, dict(tl.logger))
-
-
-def _quiet_load(files: list[Path], rate_hz: float, name: str) -> pd.DataFrame:
-    """load_mcap's frame, its warnings already given by the first pass."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return load_mcap(files, rate_hz=rate_hz, name=name)
+def _warn_again(caught: list[warnings.WarningMessage]) -> None:
+    for w in caught:
+        warnings.warn(w.message, stacklevel=4)   # the caller of RecordingBlocks

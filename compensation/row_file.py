@@ -87,9 +87,13 @@ class RowsFile:
         return len(self), self.columns
 
     def append(self, rows: np.ndarray) -> None:
+        self.write(len(self), rows)
+
+    def write(self, row: int, rows: np.ndarray) -> None:
+        """`rows` from row `row` on, over what was there."""
         if rows.ndim != 2 or rows.shape[1] != self.columns:
             raise ValueError(f"{self.path}: rows of {self.columns} values expected, got shape {rows.shape}")
-        self._values.append(rows.ravel())
+        self._values.write(row * self.columns, rows.ravel())
 
     def __len__(self) -> int:
         return len(self._values) // self.columns

@@ -242,6 +242,49 @@ def test_a_resumed_file_without_read_backs_read_by_blocks_holds_the_table_of_the
     assert whole["outer_deg"].iloc[-1] == 90.0
 
 
+def record_switch_ons(path, periods: list[tuple[float, np.ndarray]]) -> None:
+    """A file of several switch-ons, each (bench s of its first sample, uptimes of its samples at HZ)
+    with one pulse a sample, and a temperature a second throughout."""
+    with Recorder(path, metadata=META, attachments=[], gyro_block_samples=500, start_s=T0) as rec:
+        rec.message("/table/state", T0, {"outer_deg": 0.0, "inner_deg": 0.0, "outer_rate_dps": 0.0,
+                                         "inner_rate_dps": 0.0, "interlock_closed": True, "orientation": ""})
+        counter = 0
+        for start, uptime in periods:
+            rec.gyro_samples(T0 + start + uptime - uptime[0], uptime, np.ones(len(uptime), np.int64), 1 / HZ,
+                             counter % 65536, 0)
+            counter += len(uptime) + 7   # not contiguous: a new block
+        end = max(start + uptime[-1] - uptime[0] for start, uptime in periods)
+        for t in np.arange(0.0, end + 2.0):
+            rec.message("/gyro/temperature", T0 + t, {"uptime_s": t, "t1_c": 20.0 + t / 1e3, "t2_c": 21.0,
+                                                      "housing_c": 22.0})
+
+
+def test_several_switch_ons_read_by_blocks_with_small_flushes_are_the_loaded_frame(tmp_path, monkeypatch) -> None:
+    # the streamed binner hands bins on after every flush of 777 samples, mid-block and mid-period;
+    # the first period's first bin (0 .. 1 s, samples from 0.6 s) lies before its first head, each
+    # period's last bins after its last head
+    periods = [(0.0, np.arange(1, 12001) / HZ + 0.5), (1500.0, np.arange(1, 9001) / HZ),
+               (2600.0, np.arange(1, 4001) / HZ + 0.07)]
+    record_switch_ons(tmp_path / "recording.mcap", periods)
+    monkeypatch.setattr(importlib.import_module("compensation.load"), "_FLUSH_SAMPLES", 777)
+    whole = load_mcap([tmp_path / "recording.mcap"])
+    assert (np.diff(whole["time_s"]) < 0).sum() == 2   # three switch-ons
+    for rows in (7, 10 ** 6):
+        blocks, joined = joined_blocks([tmp_path / "recording.mcap"], rows)
+        assert blocks.streamed
+        pd.testing.assert_frame_equal(joined, whole, check_exact=True)
+
+
+def test_gyro_blocks_out_of_uptime_order_are_loaded_whole_and_still_read_by_blocks(tmp_path) -> None:
+    # a one-sample block, then one that starts 0.04 s before it: the same switch-on, out of order
+    uptime = np.arange(1, 1002) / HZ
+    record_switch_ons(tmp_path / "recording.mcap", [(0.0, uptime[:1000]), (100.0, uptime[1000:1001]),
+                                                    (100.06, 100.06 + np.arange(2000) / HZ)])
+    blocks, joined = joined_blocks([tmp_path / "recording.mcap"], 500)
+    assert not blocks.streamed
+    pd.testing.assert_frame_equal(joined, load_mcap([tmp_path / "recording.mcap"]), check_exact=True)
+
+
 def test_readings_out_of_bench_time_order_are_loaded_whole_and_still_read_by_blocks(tmp_path, truth) -> None:
     record(tmp_path / "recording.mcap", truth,
            table=[(0.0, 0.0, 0.0, 0.0, 0.0), (2600.0, 90.0, 0.0, 0.0, 0.0), (1800.0, 45.0, 0.0, 0.0, 0.0)])
