@@ -1,7 +1,8 @@
 """`bench apply` on the long unit's fitted sweep, one recording and the same recording twice as a
 resumed run's two files: wall and CPU time and peak resident memory of its process, beside a process
 that only imports what it does. A recording is read by blocks (compensation.recording_blocks, ADR
-0032): what it holds is its bins, 25 B a row, where the loaded frame held 82 B a row.
+0032), its bins and readings written to the temporary folder as it is read, where the loaded frame
+held 82 B a row.
 
 The sweep is bench_report_long.py's (684 h at 1 Hz bins by default, 2,462,400 rows, written by the
 real recorder with fixed seeds; not timed), applied with the unit's own calibration.
@@ -10,29 +11,21 @@ real recorder with fixed seeds; not timed), applied with the unit's own calibrat
       --unit DIR: write the unit there, or reuse the one already there
 """
 
-import argparse
 import os
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from bench_report_long import BENCH, measured
+from bench_report_long import BENCH, fitted_sweep, measured, unit_arguments, written_unit
 
 IMPORTS = [sys.executable, "-c", "import compensation, bench.commands.apply, bench.commands.fit"]
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--sweep-hours", type=float, default=684.0, help="the sweep's operating time, h")
-    parser.add_argument("--unit", type=Path, default=None, help="folder to write the unit to, or reuse")
-    args = parser.parse_args()
+    args = unit_arguments(__doc__).parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        unit = args.unit or Path(tmp) / "unit"
-        # written by a child, as bench_report_long.py does: a parent's peak would floor its children's
-        subprocess.run([sys.executable, str(Path(__file__).with_name("bench_report_long.py")), "--unit", str(unit),
-                        "--sweep-hours", str(args.sweep_hours), "--write-only"], check=True)
-        sweep = min((unit / "runs").glob("*/*_thermal_sweep"))   # the fitted one: its stamp is the earliest
+        runs, calibration = written_unit(args.unit or Path(tmp) / "unit", args.sweep_hours)
+        sweep = fitted_sweep(runs)
         resumed = Path(tmp) / "resumed"
         resumed.mkdir()
         for name in ("recording.mcap", "recording-001.mcap"):
@@ -40,7 +33,7 @@ def main() -> int:
         _, _, _, imports_mb = measured(IMPORTS)
         print(f"imports alone: peak RSS {imports_mb:.0f} MB")
         for run, files in ((sweep, 1), (resumed, 2)):
-            result, wall, cpu, peak_mb = measured([*BENCH, "apply", str(unit / "calibration.json"), str(run),
+            result, wall, cpu, peak_mb = measured([*BENCH, "apply", str(calibration), str(run),
                                                    "--out", str(Path(tmp) / "compensated.csv")])
             if result.returncode:
                 print(result.stdout[-2000:], result.stderr[-2000:], file=sys.stderr)

@@ -9,29 +9,20 @@ frame itself holds 82 B a row.
       --unit DIR: write the unit there, or reuse the one already there
 """
 
-import argparse
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-from bench_report_long import measured
+from bench_report_long import fitted_sweep, measured, unit_arguments, written_unit
 
 LOAD = ("import sys; from pathlib import Path; from compensation.load import load_mcap; "
         "f = Path(sys.argv[1]); print(len(load_mcap([f] * int(sys.argv[2]))))")
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--sweep-hours", type=float, default=684.0, help="the sweep's operating time, h")
-    parser.add_argument("--unit", type=Path, default=None, help="folder to write the unit to, or reuse")
-    args = parser.parse_args()
+    args = unit_arguments(__doc__).parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        unit = args.unit or Path(tmp) / "unit"
-        # written by a child, as bench_report_long.py does: a parent's peak would floor its children's
-        subprocess.run([sys.executable, str(Path(__file__).with_name("bench_report_long.py")), "--unit", str(unit),
-                        "--sweep-hours", str(args.sweep_hours), "--write-only"], check=True)
-        sweep = min((unit / "runs").glob("*/*_thermal_sweep"))   # the fitted one: its stamp is the earliest
+        sweep = fitted_sweep(written_unit(args.unit or Path(tmp) / "unit", args.sweep_hours)[0])
         _, _, _, imports_mb = measured([sys.executable, "-c", "import compensation.load"])
         for files in (1, 2):
             result, wall, cpu, peak_mb = measured([sys.executable, "-c", LOAD, str(sweep / "recording.mcap"),

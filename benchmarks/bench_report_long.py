@@ -55,22 +55,36 @@ def measured(command: list[str]) -> tuple[subprocess.CompletedProcess, float, fl
     return result, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024   # ru_maxrss: KiB on Linux
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def unit_arguments(description: str) -> argparse.ArgumentParser:
+    """The command line of a benchmark on the long unit: --sweep-hours and --unit."""
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sweep-hours", type=float, default=684.0, help="fitted sweep's operating time, h")
     parser.add_argument("--unit", type=Path, default=None, help="folder to write the unit to, or reuse")
+    return parser
+
+
+def written_unit(unit: Path, sweep_hours: float) -> tuple[list[Path], Path]:
+    """write_unit's, the unit written by a child: Linux keeps a process's peak RSS across fork and
+    exec, so a parent that held the unit's frames would floor every later child's ru_maxrss at that peak."""
+    subprocess.run([sys.executable, __file__, "--unit", str(unit), "--sweep-hours", str(sweep_hours),
+                    "--write-only"], check=True)
+    return write_unit(unit, sweep_hours)
+
+
+def fitted_sweep(runs: list[Path]) -> Path:
+    """The run folder of the unit's fitted sweep (its stamp is the earliest)."""
+    return min(run for run in runs if run.name.endswith("_thermal_sweep"))
+
+
+def main() -> int:
+    parser = unit_arguments(__doc__)
     parser.add_argument("--write-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.write_only:
         write_unit(args.unit, args.sweep_hours)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
-        unit = args.unit or Path(tmp) / "unit"
-        # written by a child: Linux keeps a process's peak RSS across fork and exec, so a parent that
-        # held the unit's frames would floor every later child's ru_maxrss at that peak
-        subprocess.run([sys.executable, __file__, "--unit", str(unit), "--sweep-hours", str(args.sweep_hours),
-                        "--write-only"], check=True)
-        runs, calibration = write_unit(unit, args.sweep_hours)
+        runs, calibration = written_unit(args.unit or Path(tmp) / "unit", args.sweep_hours)
         _, _, _, imports_mb = measured([sys.executable, "-c", "import bench.cli, reports.acceptance, "
                                         "reports.sections, compensation"])
         out = Path(tmp) / "report.pdf"

@@ -2,15 +2,18 @@
 `bench apply` does not hold a long run's frame: load_mcap's frame, block by block, bit for bit.
 
 One pass (at construction) reads the files as load_mcap does, with its refusals and warnings, and
-writes what the frame is made of to temporary files (compensation.row_file): each file's bins of
-the gyro samples (time_s, rate, bench time, cut flag) and its temperatures, table read-backs and
-logger readings, as they came. A block is then made from its rows of bins and the readings its rows
-meet, read back from disk and sorted as load_mcap sorts them (ADR 0032): nothing per row stays in
-memory between blocks, and iterating again reads the files on disk, not the recording.
+writes what the frame is made of to temporary files (compensation.row_file) as it reads: each
+switch-on period's bins of the gyro samples, handed on by a StreamedBinner as soon as no later
+sample can fall in them, and each file's temperatures, table read-backs and logger readings as they
+came. A block is then made from its rows of bins and the readings its rows meet, read back from disk
+and sorted as load_mcap sorts them (ADR 0032). What is held stays bounded whatever the recording's
+length (the open bins, a window of block heads, the readings' last chunk, the events and the
+chamber profile); iterating again reads the files on disk, not the recording.
 
-The readings are matched by bench time through windows, so they must have come in bench-time order
-within each file, as the runner writes them, and every bin must have a bench time. A recording that
-breaks either (none the runner wrote) is loaded whole by load_mcap and served in blocks from memory.
+Bins and readings are matched by time through windows, so the gyro blocks of a switch-on must come in
+uptime order and the readings in bench-time order within each file, as the runner writes them. A
+recording that breaks either (none the runner wrote) is loaded whole by load_mcap instead, with its
+warnings, and served in blocks from memory.
 """
 
 import tempfile
