@@ -554,7 +554,7 @@ class _Recording:
         self.timelines[-1].take(topic, m)
 
 
-TOPICS_READ = {"/gyro/temperature", "/table/state", "/bench/events", "/chamber/state",
+_TOPICS_READ = {"/gyro/temperature", "/table/state", "/bench/events", "/chamber/state",
                 "/logger/temperatures"}   # JSON, besides samples
 _SAMPLES = "/gyro/samples"
 
@@ -569,14 +569,14 @@ def _read_file(path: Path, rec: _Recording) -> None:
         raise LoadError(f"{path}: cannot read the recording: {e.strerror or e}") from e
     messages = 0
     with reader:
-        for record in reader.records(topics=TOPICS_READ | {_SAMPLES}):
+        for record in reader.records(topics=_TOPICS_READ | {_SAMPLES}):
             if isinstance(record, Message):
                 channel = reader.channels[record.channel_id]
                 if channel.topic == _SAMPLES:
                     rec.take_block(_sample_block(path, channel.message_encoding, record))
                     messages += 1
-                elif channel.topic in TOPICS_READ:
-                    rec.take(channel.topic, json_message(record.data))
+                elif channel.topic in _TOPICS_READ:
+                    rec.take(channel.topic, _json_message(record.data))
                     messages += 1
             elif isinstance(record, Metadata):
                 rec.metadata.setdefault(record.name, dict(record.metadata))
@@ -590,7 +590,7 @@ def _read_file(path: Path, rec: _Recording) -> None:
         warnings.warn(LoadWarning(text), stacklevel=5)
 
 
-def json_message(data: bytes) -> dict:
+def _json_message(data: bytes) -> dict:
     """A JSON message as json.loads reads it, five times faster: orjson gives the same values for the
     recorder's messages (floats bit for bit) and refuses what it reads otherwise (NaN, Infinity, 1e400,
     lone surrogates: json.loads then reads them), except integers beyond 64 bits, which it reads as the

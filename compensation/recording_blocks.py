@@ -336,4 +336,4 @@ class RecordingBlocks:
 
 def _warn_again(caught: list[warnings.WarningMessage]) -> None:
     for w in caught:
-        warnings.warn(w.message, stacklevel=4)   # the caller of RecordingBlocks
+        warnings.warn(w.message, stacklevel=3)   # where RecordingBlocks was made

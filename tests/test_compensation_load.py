@@ -10,7 +10,7 @@ import pytest
 import compensation as comp
 from bench.recording.recorder import Recorder
 from compensation import earth
-from compensation.load import json_message, load_mcap
+from compensation.load import _json_message, load_mcap
 from compensation.recording_blocks import RecordingBlocks
 from compensation.schema import META_BENCH, META_GYRO, META_UNIT
 from compensation.synthetic import model4_run
@@ -378,4 +378,4 @@ def test_a_non_positive_frame_rate_is_refused_naming_it(tmp_path) -> None:
     b'{"t":5e-324,"temperature_c":{"ch101":null,"ch102":21.5}}', b'{"t":1,"air_c":NaN}', b'{"t":-Infinity}',
     b'{"t":1e400}', b'{"label":"\\ud800"}', b'{"a":1,"b":2,"a":3}', b'{"t":18446744073709551615}'])
 def test_a_json_message_is_read_as_json_loads_reads_it(data) -> None:
-    assert repr(json_message(data)) == repr(json.loads(data))
+    assert repr(_json_message(data)) == repr(json.loads(data))
