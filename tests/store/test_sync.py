@@ -63,7 +63,7 @@ def test_two_stations_syncing_at_once_lose_and_duplicate_nothing(tmp_path, store
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for c in configs * 2]
     results = [p.communicate(timeout=180) + (p.returncode,) for p in syncs]
-    assert [code for _, _, code in results] == [0, 0, 0, 0], "\n".join(err for _, err, _ in results)
+    assert [code for _, _, code in results] == [0, 0, 0, 0], "\n".join(out + err for out, err, _ in results)
     assert count(store, "SELECT count(*) FROM nights") == 12
     assert count(store, "SELECT count(DISTINCT (station, unit)) FROM nights") == 2
     assert count(store, "SELECT count(*) FROM night_files") == 12 * FILES_PER_NIGHT
