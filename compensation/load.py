@@ -345,6 +345,9 @@ class PeriodBinner:
         self.block_t = array.array("d")      # bench time of each block's first sample, s
         self.block_uptime = array.array("d")  # uptime of each block's first sample, s
         self.end_uptime = -np.inf
+        self.first_uptime: float | None = None   # s: the first block's first sample, uptime
+        self.first_t: float | None = None        # and bench time
+        self.clock_offset_s = np.nan   # bench time of the switch-on, s since epoch: known at end()
         self._parts: list[np.ndarray] = []   # pulse counts of the buffered blocks
         self._heads: list[tuple[float, float, int]] = []   # (uptime0, dt, n) per buffered block
         self._buffered = 0
@@ -353,6 +356,8 @@ class PeriodBinner:
         if not len(pulses):
             return
         self._head(t, uptime0)
+        if self.first_uptime is None:
+            self.first_uptime, self.first_t = uptime0, t
         self._heads.append((uptime0, dt, len(pulses)))
         self._parts.append(pulses)
         self._buffered += len(pulses)
@@ -365,21 +370,14 @@ class PeriodBinner:
         self.block_t.append(t)
         self.block_uptime.append(uptime0)
 
-    @property
-    def first_uptime(self) -> float:
-        return self.block_uptime[0]
-
-    @property
-    def first_t(self) -> float:
-        return self.block_t[0]
-
-    def offset(self) -> float:
-        """Bench time of the switch-on, s since epoch: the median over the period's blocks."""
+    def _median_clock_offset(self) -> float:
+        """bench t - uptime of the period's block heads, s: their median."""
         return float(np.nanmedian(np.asarray(self.block_t) - np.asarray(self.block_uptime)))
 
     def end(self) -> None:
         """The period is over (switched on again, or its file ended): no more blocks."""
         self.flush()
+        self.clock_offset_s = self._median_clock_offset()
 
     def take_sums(self) -> tuple[np.ndarray, np.ndarray]:
         """(pulses, exposure s) per bin, handed over once: the binner keeps no reference, so the
@@ -821,7 +819,7 @@ def _chamber_profile(rec: _Recording) -> ChamberProfile:
             next(t for t in reversed(rec.timelines[:i]) if t.epochs)
         c = tl.chamber.sort()
         starts = np.array([e.first_t for e in ref.epochs])           # bench s
-        offsets = np.array([e.offset() for e in ref.epochs])         # bench s at uptime 0
+        offsets = np.array([e.clock_offset_s for e in ref.epochs])   # bench s at uptime 0
         epoch = np.maximum(np.searchsorted(starts, c[:, 0], side="right") - 1, 0)
         times.append(c[:, 0] - offsets[epoch])
         airs.append(c[:, 1])
@@ -846,7 +844,7 @@ def _epoch_columns(epoch: PeriodBinner, weight_arcsec: float) -> tuple[np.ndarra
                         left=np.nan, right=np.nan)
     # bins before the first block's sample or after the last: extrapolate with the same offset
     outside = np.flatnonzero(~np.isfinite(bench_t))
-    bench_t[outside] = uptime[outside] + epoch.offset()
+    bench_t[outside] = uptime[outside] + epoch.clock_offset_s
     return uptime, rate, bench_t
 
 

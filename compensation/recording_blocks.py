@@ -128,9 +128,7 @@ class StreamedBinner(PeriodBinner):
         self._heads_u: list[float] = []   # the heads the open bins may need: uptime s
         self._heads_t: list[float] = []   # and bench t s
         self._pending_clock: list[float] = []
-        self._first: tuple[float, float] | None = None   # (uptime, bench t) of the first head
-        self._leading: list[int] = []   # rows written before the first head's time was known
-        self._offset = np.nan
+        self._leading: list[int] = []   # rows written before the period's clock offset was known
 
     def add(self, t: float, uptime0: float, dt: float, pulses: np.ndarray) -> None:
         if len(pulses) and not dt > 0:
@@ -140,25 +138,12 @@ class StreamedBinner(PeriodBinner):
     def _head(self, t: float, uptime0: float) -> None:
         if self._heads_u and not uptime0 > self._heads_u[-1] or not np.isfinite(t):
             raise NotStreamable(f"a gyro block at uptime {uptime0} s (bench time {t}) out of order")
-        if self._first is None:
-            self._first = (uptime0, t)
         self._heads_u.append(uptime0)
         self._heads_t.append(t)
         self._pending_clock.append(t - uptime0)
         if len(self._pending_clock) == _CHUNK_ROWS:
             self._clock.append(np.array(self._pending_clock))
             self._pending_clock = []
-
-    @property
-    def first_uptime(self) -> float:
-        return self._first[0]
-
-    @property
-    def first_t(self) -> float:
-        return self._first[1]
-
-    def offset(self) -> float:
-        return self._offset
 
     def flush(self) -> None:
         super().flush()
@@ -168,16 +153,20 @@ class StreamedBinner(PeriodBinner):
             done = int(self._bin(np.array(self._heads_u[-1:]), np.ones(1), np.zeros(1, np.int64))[0])
             self._hand_on(done, final=False)
 
-    def end(self) -> None:
-        super().end()
+    def _median_clock_offset(self) -> float:
+        """From the heads' file: one read of 8 B a block, at the period's end."""
         self._clock.append(np.array(self._pending_clock))
         self._pending_clock = []
-        self._offset = float(np.nanmedian(self._clock[:]))   # one read of 8 B a block, at the period's end
+        offset = float(np.nanmedian(self._clock[:]))
         self._clock.close()
+        return offset
+
+    def end(self) -> None:
+        super().end()
         self._hand_on(self.base + len(self.pulses), final=True)
         for row in self._leading:
             uptime, pulses, exposure_s, _ = self.bins[row:row + 1][0]
-            self.bins.write(row, np.array([[uptime, pulses, exposure_s, uptime + self._offset]]))
+            self.bins.write(row, np.array([[uptime, pulses, exposure_s, uptime + self.clock_offset_s]]))
         self._heads_u = self._heads_t = []
 
     def _hand_on(self, done: int, final: bool) -> None:
@@ -191,7 +180,7 @@ class StreamedBinner(PeriodBinner):
         if not final:   # the bin before the first head: its offset comes at the end
             self._leading += (len(self.bins) + np.flatnonzero(outside)).tolist()
         else:
-            bench_t[outside] = uptime[outside] + self._offset
+            bench_t[outside] = uptime[outside] + self.clock_offset_s
         self.bins.append(np.column_stack((uptime, self.pulses[keep], exposure_s, bench_t)))
         self.pulses, self.exposure_s = self.pulses[count:].copy(), self.exposure_s[count:].copy()
         self.base += count
