@@ -829,16 +829,27 @@ def _chamber_profile(rec: _Recording) -> ChamberProfile:
     return ChamberProfile(time_s=time_s, air_c=air_c)
 
 
+def kept_bins(pulses: np.ndarray, exposure_s: np.ndarray, first_bin: int, bin_s: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of the bins summed from bin `first_bin` on, those with samples over MIN_EXPOSURE of their
+    length: centre uptime s (since switch-on), pulses, exposure s (rounded: sums of dt carry float
+    dust). Every bin's sums are let go before the kept bins' times are made."""
+    keep = np.flatnonzero(exposure_s >= MIN_EXPOSURE * bin_s)
+    exposure_s = np.round(exposure_s[keep], 9)
+    pulses = pulses[keep]
+    return (keep + first_bin + 0.5) * bin_s, pulses, exposure_s
+
+
+def bin_rate_dph(pulses: np.ndarray, exposure_s: np.ndarray, weight_arcsec: float) -> np.ndarray:
+    """pulses * arcsec / s of exposure = arcsec/s, which is deg/h."""
+    return pulses * weight_arcsec / exposure_s
+
+
 def _epoch_columns(epoch: PeriodBinner, weight_arcsec: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """time_s, rate_dph and bench time (s) of the power-on period's bins with enough exposure."""
-    pulses, exposure_s = epoch.take_sums()
-    keep = np.flatnonzero(exposure_s >= MIN_EXPOSURE * epoch.bin_s)
-    # pulses * arcsec / s of exposure = arcsec/s, which is deg/h
-    exposure_s = np.round(exposure_s[keep], 9)   # sums of dt carry float dust
-    rate = pulses[keep] * weight_arcsec / exposure_s
-    del pulses, exposure_s   # every bin's sums: let go before the kept bins' times are made
-    uptime = (keep + 0.5) * epoch.bin_s              # bin centre, s since switch-on
-    del keep
+    uptime, pulses, exposure_s = kept_bins(*epoch.take_sums(), epoch.base, epoch.bin_s)
+    rate = bin_rate_dph(pulses, exposure_s, weight_arcsec)
+    del pulses, exposure_s
     order = np.argsort(epoch.block_uptime)
     bench_t = np.interp(uptime, np.asarray(epoch.block_uptime)[order], np.asarray(epoch.block_t)[order],
                         left=np.nan, right=np.nan)

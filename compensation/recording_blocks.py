@@ -27,14 +27,15 @@ import numpy as np
 import pandas as pd
 
 from compensation.load import (
-    MIN_EXPOSURE,
     MOVE_MARGIN_S,
     PeriodBinner,
     Readings,
     TimelineBins,
+    bin_rate_dph,
     cut_power_ons,
     frame_rows,
     joined_frame,
+    kept_bins,
     load_mcap,
     pulse_weight,
     read_recording,
@@ -44,7 +45,7 @@ from compensation.load import (
     warn_lost_frames,
 )
 from compensation.row_file import RowFile, RowsFile
-from compensation.streamed_inputs import BLOCK_ROWS
+from compensation.streamed_inputs import BLOCK_ROWS, FrameBlocks
 
 _CHUNK_ROWS = 4096   # readings buffered as tuples before they are written as one float64 chunk
 
@@ -172,16 +173,14 @@ class StreamedBinner(PeriodBinner):
     def _hand_on(self, done: int, final: bool) -> None:
         """Write the bins from self.base up to `done` (excluded); `final`: the period's last ones."""
         count = max(done - self.base, 0)
-        keep = np.flatnonzero(self.exposure_s[:count] >= MIN_EXPOSURE * self.bin_s)
-        exposure_s = np.round(self.exposure_s[keep], 9)   # as _epoch_columns rounds them
-        uptime = (keep + self.base + 0.5) * self.bin_s
+        uptime, pulses, exposure_s = kept_bins(self.pulses[:count], self.exposure_s[:count], self.base, self.bin_s)
         bench_t = np.interp(uptime, self._heads_u, self._heads_t, left=np.nan, right=np.nan)
         outside = ~np.isfinite(bench_t)
         if not final:   # the bin before the first head: its offset comes at the end
             self._leading += (len(self.bins) + np.flatnonzero(outside)).tolist()
         else:
             bench_t[outside] = uptime[outside] + self.clock_offset_s
-        self.bins.append(np.column_stack((uptime, self.pulses[keep], exposure_s, bench_t)))
+        self.bins.append(np.column_stack((uptime, pulses, exposure_s, bench_t)))
         self.pulses, self.exposure_s = self.pulses[count:].copy(), self.exposure_s[count:].copy()
         self.base += count
         # the heads the bins still open need: from the last at or before the next bin's centre
@@ -287,8 +286,7 @@ class RecordingBlocks:
 
     def __iter__(self) -> Iterator[pd.DataFrame]:
         if self._frame is not None:
-            for start in range(0, len(self._frame), self.rows):
-                yield self._frame.iloc[start:start + self.rows]
+            yield from FrameBlocks(self._frame, self.rows)
             return
         for part, offset in zip(self._parts, self._starts, strict=False):
             for a in range(0, len(part), self.rows):
@@ -303,8 +301,8 @@ class RecordingBlocks:
         """Rows [a, b) of one file, from its bins and the windows of its readings they meet."""
         rows, left_out = part.bins(a, b)
         uptime, pulses, exposure_s, bench_t = rows.T
-        rate = pulses * self._weight_arcsec / exposure_s   # as _epoch_columns makes it
-        bins = TimelineBins(uptime, rate, bench_t, left_out, *part.spans, part.bin_s)
+        bins = TimelineBins(uptime, bin_rate_dph(pulses, exposure_s, self._weight_arcsec), bench_t, left_out,
+                            *part.spans, part.bin_s)
         reach = 0.5 * part.bin_s + MOVE_MARGIN_S   # the table's motion is looked for this far
         first, last = (float(bench_t.min()) - reach, float(bench_t.max()) + reach) if b > a else (0.0, -1.0)
 
