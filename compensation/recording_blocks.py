@@ -284,6 +284,20 @@ class RecordingBlocks:
     def __len__(self) -> int:
         return int(self._starts[-1])
 
+    @property
+    def attrs(self) -> dict:
+        """The frame's attrs (name, sources, segment labels, metadata, chamber profile, lost spans)."""
+        return self._attrs
+
+    def frame(self) -> pd.DataFrame:
+        """The whole frame, as load_mcap gives it, for what needs every row at once: made file by file
+        from the temporary files, the recording not read again."""
+        if self._frame is not None:
+            return self._frame
+        frame = joined_frame([self._rows_of(part, 0, len(part)) for part in self._parts])
+        frame.attrs.update(self._attrs)
+        return frame
+
     def __iter__(self) -> Iterator[pd.DataFrame]:
         if self._frame is not None:
             yield from FrameBlocks(self._frame, self.rows)

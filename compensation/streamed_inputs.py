@@ -30,6 +30,16 @@ class FrameBlocks:
         self.columns = list(frame.columns)
         self.name = str(frame.attrs.get("name", ""))
 
+    def __len__(self) -> int:
+        return len(self._frame)
+
+    @property
+    def attrs(self) -> dict:
+        return self._frame.attrs
+
+    def frame(self) -> pd.DataFrame:
+        return self._frame
+
     def __iter__(self) -> Iterator[pd.DataFrame]:
         for start in range(0, len(self._frame), self._rows):
             yield self._frame.iloc[start:start + self._rows]

@@ -163,6 +163,7 @@ class RunResiduals:
     def _measure(self, blocks, fit, processing, shape, workdir, measured, write) -> None:
         self.labels, self.valid_rows = shape.labels, shape.valid.rows
         self.dt_s = nominal_step(shape.valid.median(positive_only=True))
+        self.row_dt_s = shape.every.shape().dt_s   # of every row, valid or not
         self.rate_hz = 1.0 / self.dt_s
         self.segment_starts_s = shape.starts_by_label()
         self.valid_s_by_segment = shape.valid_s_by_label(self.rate_hz)
@@ -172,7 +173,7 @@ class RunResiduals:
         if fit is None:
             means = bias_pass(blocks, None, None, bias_tc, per_segment)
         else:
-            with FilteredInputs(blocks, fit.processing, shape.every.shape().dt_s, workdir) as inputs:
+            with FilteredInputs(blocks, fit.processing, self.row_dt_s, workdir) as inputs:
                 means = bias_pass(blocks, fit, inputs, bias_tc, per_segment)
         group_dt = {g: nominal_step(steps.median(positive_only=True))
                     for g, steps in shape.groups.items() if steps.rows > 1}

@@ -21,11 +21,11 @@ from compensation.evaluate import RunEvaluation
 from compensation.fit import WarmupBoundWarning
 from compensation.noise_model import NoiseFit, NoiseFitError, fit_noise
 from compensation.schema import META_GYRO
-from compensation.streamed_inputs import FrameBlocks
 from compensation.streamed_residuals import RunResiduals
 from compensation.streamed_window import PeakToPeak
 from reports.decimate import StreamedTrace
 from reports.runs import Run
+from reports.temperatures import RunTemperatures, run_temperatures
 
 MODEL_NAMES = ("1", "3", "4")
 
@@ -53,6 +53,7 @@ class RunAnalysis:
     raw_adev: comp.AllanDeviation
     comp_adev: comp.AllanDeviation
     comp_noise: NoiseFit | NoiseFitError   # IEEE Std 952 model of comp_adev, or why it has none
+    temperatures: RunTemperatures          # the sensors' traces and the temperatures the valid rows reached
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,7 +72,7 @@ def analyse_run(run: Run, fit: comp.Fit | None, processing: comp.Processing,
     """Metrics, traces, Allan deviations and Omega_0 of one run under `fit` (None: raw only), read by
     row blocks with its residuals on disk; `excluded`: segment labels left out of the window (the
     spec's warm-up segments)."""
-    with RunResiduals(FrameBlocks(run.frame), fit, processing, excluded, name=run.name) as r:
+    with RunResiduals(run.blocks, fit, processing, excluded, name=run.name) as r:
         raw, compensated = (StreamedTrace(r.valid_rows, r.dt_s) for _ in range(2))
         for rows in r.filtered():
             raw.add(rows.time_s, rows.raw)
@@ -82,7 +83,8 @@ def analyse_run(run: Run, fit: comp.Fit | None, processing: comp.Processing,
                            valid_s_by_segment=r.valid_s_by_segment, valid_span_s=r.valid_span_s,
                            omega0_by_segment=r.omega0_by_segment, segment_starts_s=r.segment_starts_s,
                            raw_adev=r.allan("raw"), comp_adev=comp_adev,
-                           comp_noise=_noise_fit(run, comp_adev, r.rate_hz))
+                           comp_noise=_noise_fit(run, comp_adev, r.rate_hz),
+                           temperatures=run_temperatures(run.blocks, len(run.blocks), r.row_dt_s))
 
 
 def _noise_fit(run: Run, adev: comp.AllanDeviation, rate_hz: float) -> NoiseFit | NoiseFitError:
@@ -110,7 +112,7 @@ def compare_models(sweeps: list[Run], analyses: tuple[RunAnalysis, ...], fit_pro
                 # shown as the condition number and tau; these refits are information, not the calibration
                 warnings.simplefilter("ignore", comp.CollinearityWarning)
                 warnings.simplefilter("ignore", WarmupBoundWarning)
-                fitted = comp.fit([r.frame for r in sweeps], model, fit_processing)
+                fitted = comp.fit([r.blocks for r in sweeps], model, fit_processing)
         except ValueError as e:
             failures[model] = str(e)
             continue
@@ -129,7 +131,7 @@ def _window_drift(a: RunAnalysis, fit: comp.Fit, processing: comp.Processing,
     """drift_pp_dph as the metrics table reads it (peak-to-peak of the filtered compensated residual
     over the window; NaN without one) of the analysed run under `fit`, and its trace if asked."""
     drift = PeakToPeak()
-    with RunResiduals(FrameBlocks(a.run.frame), fit, processing, a.excluded, measured=False) as r:
+    with RunResiduals(a.run.blocks, fit, processing, a.excluded, measured=False) as r:
         traced = StreamedTrace(r.valid_rows, r.dt_s) if trace else None
         for block in r.filtered():
             if block.in_window:

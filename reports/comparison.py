@@ -22,7 +22,6 @@ from compensation.schema import META_UNIT
 from reports import analysis, plots, thermal
 from reports.acceptance import ReportInputError, calibration_file, check_output, fitted_runs
 from reports.content import Calibration
-from reports.decimate import hours_trace
 from reports.numbers import DASH, num
 from reports.pdf import STYLE, Column, Document
 from reports.runs import Run, RunFolderError, read_run
@@ -316,10 +315,8 @@ def _figures(doc: Document, c: ComparisonContent) -> None:
             raw.append((label, a.traces.raw, color, "-"))
             if g.calibration is not None:
                 comp_side.append((label, a.traces.compensated, color, "-"))
-            t = a.run.frame["time_s"].to_numpy(dtype=float)
             for sensor, name, style in (("t1_c", "T1", "-"), ("housing_c", "T_K", "--")):
-                temps.append((label and f"{label}: {name}",
-                              hours_trace(t, a.run.frame[sensor].to_numpy(dtype=float)), color, style))
+                temps.append((label and f"{label}: {name}", a.temperatures.traces[sensor], color, style))
     doc.new_page()
     panels = doc.axes(8.4 if comp_side else 5.6, 3 if comp_side else 2, share_x=True)
     plots.overlay(panels[0], raw, "residual rate, deg/h", "Raw drift (rate - Omega_0, low-pass), aligned on switch-on")

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from compensation.inputs import valid_rows
 from compensation.run_folder import JOURNAL
 from reports.analysis import RunAnalysis
 from reports.runs import PlannedStep, Run
@@ -53,12 +52,10 @@ class RunCoverage:
         first_s, last_s = self.analysis.valid_span_s
         if not math.isfinite(first_s):
             return math.nan, math.nan
-        if sensor == "chamber_air_c":
-            chamber = self.run.chamber
-            values = chamber.air_c[(chamber.time_s >= first_s) & (chamber.time_s <= last_s)]
-        else:
-            frame = self.run.frame
-            values = frame[sensor].to_numpy(dtype=np.float64)[valid_rows(frame)]
+        if sensor != "chamber_air_c":
+            return self.analysis.temperatures.reached_c[sensor]
+        chamber = self.run.chamber
+        values = chamber.air_c[(chamber.time_s >= first_s) & (chamber.time_s <= last_s)]
         values = values[np.isfinite(values)]
         return (float(values.min()), float(values.max())) if len(values) else (math.nan, math.nan)
 

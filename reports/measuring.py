@@ -63,9 +63,8 @@ def measure_run(a: RunAnalysis, fit: comp.Fit, unit_type: UnitType) -> RunMeasur
 
 def _segment_rows(a: RunAnalysis, rr: RunResidual) -> dict[str, np.ndarray]:
     """Valid rows of each segment label that has any (a segment split by a resume counts all its pieces)."""
-    labels = {int(k): str(v) for k, v in a.run.frame.attrs.get("segment_labels", {}).items()}
     out: dict[str, np.ndarray] = {}
-    for number, label in labels.items():
+    for number, label in a.run.segment_labels.items():
         out[label] = out.get(label, np.zeros(len(rr.residual), bool)) | rr.rows_of(number)
     return {label: rows for label, rows in out.items() if rows.any()}
 

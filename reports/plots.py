@@ -7,13 +7,14 @@ and greatest value (reports/decimate.py: a peak the drift is read from stays on 
 """
 
 import numpy as np
-import pandas as pd
 from matplotlib.axes import Axes
 
 from compensation.allan import SECONDS_PER_HOUR
+from compensation.load import ChamberProfile
 from compensation.noise_model import NoiseFit, TermEstimate
 from reports.analysis import Traces
 from reports.decimate import hours_trace
+from reports.temperatures import RunTemperatures
 
 RAW, COMP = "#b0413e", "#1f5fa8"          # raw and compensated, on every figure
 MODEL_COLORS = {"1": "#d08c2b", "3": "#6a8f3a", "4": COMP}
@@ -24,14 +25,12 @@ def _grid(ax: Axes) -> None:
     ax.set_axisbelow(True)
 
 
-def temperature_profile(ax: Axes, frame: pd.DataFrame) -> None:
+def temperature_profile(ax: Axes, chamber: ChamberProfile, sensors: RunTemperatures) -> None:
     """Chamber air (from before the switch-on) and the three gyro sensors over the sweep, degC."""
-    chamber = frame.attrs["chamber"]
     ax.plot(*hours_trace(chamber.time_s, chamber.air_c), "--", color="#444444", lw=0.9, label="chamber air")
-    t = frame["time_s"].to_numpy(dtype=float)
     for column, label, color in (("t1_c", "T1 (monoblock)", "#c0392b"), ("t2_c", "T2 (monoblock)", "#e67e22"),
                                  ("housing_c", "T_K (housing)", "#2c7fb8")):
-        ax.plot(*hours_trace(t, frame[column].to_numpy(dtype=float)), "-", color=color, lw=0.9, label=label)
+        ax.plot(*sensors.traces[column], "-", color=color, lw=0.9, label=label)
     ax.set_ylabel("temperature, degC")
     ax.set_title("Temperature profile")
     ax.legend(loc="best", ncols=2, frameon=False)

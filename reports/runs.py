@@ -1,12 +1,16 @@
 """A run folder as the report sees it: identity, files with their hashes, data, test dates, progress.
 
-Everything recorded comes from one pass of `compensation.load` (the canonical frame, with the MCAP
-metadata records and the chamber air profile in its attrs); the test dates, how the run ended and
-the steps it was planned to do come from the journal, which a cut or corrupt recording leaves intact.
+Everything recorded comes from one pass over the recording (compensation.recording_blocks: the
+canonical frame by row blocks, with the MCAP metadata records and the chamber air profile in its
+attrs), so a long run is analysed without being held; what needs every row at once (a judged run's
+measurands, a data sheet's characterization) takes the whole frame, made once from those blocks.
+The test dates, how the run ended and the steps it was planned to do come from the journal, which a
+cut or corrupt recording leaves intact.
 A recording cut by a crash still reports: the loader reads it up to its last whole chunk, and the
 coverage check (reports/coverage.py) holds what was loaded against the journal's plan.
 """
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -18,10 +22,12 @@ from mcap.exceptions import McapError
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 import compensation as comp
-from compensation.load import ChamberProfile, sha256
+from compensation.load import ChamberProfile, recording_of, sha256
 from compensation.measurands import SetupUncertainty
+from compensation.recording_blocks import RecordingBlocks
 from compensation.run_folder import CONFIG_COPY, JOURNAL, PROCEDURE_COPY, read_journal, recording_files
 from compensation.schema import META_BENCH, META_PROCEDURE
+from compensation.streamed_inputs import FrameBlocks
 from compensation.thermal_images import THERMAL_IMAGES, ImageError, ThermalImage, read_images
 
 
@@ -66,7 +72,7 @@ class Run:
     folder: Path
     acceptance: tuple[str, ...]           # scopes the procedure declares: sweep, orientation
     files: tuple[TracedFile, ...]
-    frame: pd.DataFrame                   # canonical frame (compensation.load), metadata and chamber in attrs
+    blocks: RecordingBlocks | FrameBlocks  # the canonical frame's rows by blocks, metadata and chamber in attrs
     started_s: float                      # bench time of the first and last journal records, s since epoch
     ended_s: float
     notes: tuple[str, ...]                # loader warnings (gaps, lost frames, truncated file)
@@ -81,19 +87,29 @@ class Run:
     def name(self) -> str:
         return self.folder.name
 
+    @functools.cached_property
+    def frame(self) -> pd.DataFrame:
+        """The whole canonical frame (as compensation.load gives it), made on first use and kept."""
+        return self.blocks.frame()
+
     @property
     def metadata(self) -> dict[str, dict[str, str]]:
         """MCAP metadata records (the first recording's, where segments repeat them)."""
-        return self.frame.attrs["metadata"]
+        return self.blocks.attrs["metadata"]
 
     @property
     def recordings(self) -> frozenset[str]:
         """SHA-256 of every recording segment the frame was loaded from."""
-        return frozenset(source["sha256"] for source in self.frame.attrs["sources"])
+        return frozenset(source["sha256"] for source in self.blocks.attrs["sources"])
 
     @property
     def chamber(self) -> ChamberProfile:
-        return self.frame.attrs["chamber"]
+        return self.blocks.attrs["chamber"]
+
+    @property
+    def segment_labels(self) -> dict[int, str]:
+        """Segment number -> label (a segment split by a resume has one number per piece)."""
+        return {int(k): str(v) for k, v in self.blocks.attrs.get("segment_labels", {}).items()}
 
     @property
     def procedure(self) -> dict[str, str]:
@@ -108,10 +124,12 @@ def read_run(folder: Path) -> Run:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", comp.LoadWarning)
         try:
-            frame = comp.load(folder)
+            files, name = recording_of(folder)
+            blocks = RecordingBlocks(files, name=name)
         except comp.LoadError as e:
             raise RunFolderError(str(e)) from None
-    files = [TracedFile("recording", Path(s["path"]), s["sha256"]) for s in frame.attrs["sources"]]
+    attrs = blocks.attrs
+    files = [TracedFile("recording", Path(s["path"]), s["sha256"]) for s in attrs["sources"]]
     files += [TracedFile(role, folder / name, sha256(folder / name))
               for role, name in (("procedure", PROCEDURE_COPY), ("bench config", CONFIG_COPY),
                                  ("journal", JOURNAL), ("thermal images", THERMAL_IMAGES)) if (folder / name).exists()]
@@ -122,14 +140,13 @@ def read_run(folder: Path) -> Run:
     records = read_journal(folder / JOURNAL) if (folder / JOURNAL).exists() else []
     started, ended = _journal_span(records)
     try:
-        setup, recorded = SetupUncertainty.from_bench_metadata(frame.attrs["metadata"].get(META_BENCH, {}))
+        setup, recorded = SetupUncertainty.from_bench_metadata(attrs["metadata"].get(META_BENCH, {}))
     except ValueError as e:
         raise RunFolderError(f"{folder}: metadata record bench: {e}") from None
-    metadata = frame.attrs["metadata"]
+    metadata = attrs["metadata"]
     return Run(folder=folder, acceptance=_declared(folder, metadata, "acceptance"),
                characterization=_declared(folder, metadata, "characterization"), files=tuple(files),
-               frame=frame, started_s=started, ended_s=ended,
-               duration_scale=_duration_scale(folder, frame.attrs["metadata"]),
+               blocks=blocks, started_s=started, ended_s=ended, duration_scale=_duration_scale(folder, metadata),
                progress=_progress(folder / JOURNAL, records), setup=setup, setup_recorded=recorded, images=images,
                notes=tuple(str(w.message) for w in caught if issubclass(w.category, comp.LoadWarning)))
 

@@ -296,7 +296,7 @@ def figures(doc: Document, c: ReportContent) -> None:
         doc.new_page()
         doc.heading(f"Thermal sweep: {sweep.run.name}")
         t_ax, raw_ax, comp_ax = doc.axes(8.6, n=3)
-        plots.temperature_profile(t_ax, sweep.run.frame)
+        plots.temperature_profile(t_ax, sweep.run.chamber, sweep.temperatures)
         plots.residual(raw_ax, sweep.traces, "raw", "Raw rate over the sweep")
         plots.residual(comp_ax, sweep.traces, "comp", "Compensated rate over the sweep" + note)
         comp_ax.set_xlabel("time since gyro switch-on, h")

@@ -188,7 +188,9 @@ def joined_blocks(files, rows: int) -> tuple[RecordingBlocks, pd.DataFrame]:
     blocks = RecordingBlocks(files, rows=rows)
     pieces = list(blocks)
     assert all(len(b) <= rows for b in pieces)
-    return blocks, pd.concat(pieces)
+    joined = pd.concat(pieces)
+    pd.testing.assert_frame_equal(blocks.frame(), joined, check_exact=True)   # the whole frame, made at once
+    return blocks, joined
 
 
 def test_a_recording_read_by_blocks_is_the_loaded_frame_bit_for_bit(tmp_path, truth) -> None:
@@ -206,6 +208,9 @@ def test_a_recording_read_by_blocks_is_the_loaded_frame_bit_for_bit(tmp_path, tr
         assert blocks.streamed and blocks.columns == list(whole.columns)
         pd.testing.assert_frame_equal(joined, whole, check_exact=True)
     assert list(blocks) and pd.concat(blocks).equals(joined)   # read anew, the same rows
+    attrs = blocks.frame().attrs
+    assert {k: attrs[k] for k in attrs if k != "chamber"} == {k: whole.attrs[k] for k in whole.attrs if k != "chamber"}
+    assert np.array_equal(attrs["chamber"].air_c, whole.attrs["chamber"].air_c)
     assert (~whole["valid"]).sum() > 50 and whole.attrs["segment_labels"] == {0: "N", 1: "E"}
 
 

@@ -10,7 +10,10 @@ pypdf (pages, text, plots, the `bench report` exit status and summary).
 import dataclasses
 import json
 import math
+import os
 import re
+import subprocess
+import sys
 import warnings
 from dataclasses import replace
 from datetime import UTC, datetime
@@ -25,13 +28,15 @@ from pypdf import PdfReader
 import compensation as comp
 from bench.cli import main as bench_main
 from bench.exit_codes import of_verdict
-from compensation.inputs import valid_rows, window_of
+from compensation.inputs import TEMPERATURE_COLUMNS, valid_rows, window_of
 from compensation.load import sha256
 from compensation.measurands import RunResidual, SetupUncertainty
+from compensation.streamed_inputs import FrameBlocks
 from compensation.uncertainty import probability_above
 from reports import analysis, sections
 from reports.acceptance import ReportInputError, build_content, read_inputs, write_report
 from reports.content import ReportContent
+from reports.decimate import hours_trace
 from reports.pdf import STYLE, Document
 from reports.runs import read_run
 from reports.unit_types import UnitTypeError, load_unit_types
@@ -260,7 +265,7 @@ def test_an_unknown_omega0_in_the_window_leaves_every_models_drift_unmeasured(pa
     frame = orientation.run.frame.copy()
     first = int(np.flatnonzero(window_of(frame, orientation.excluded))[0])
     frame.loc[np.flatnonzero(valid_rows(frame))[first:first + 200], "omega0_dph"] = np.nan
-    run = dataclasses.replace(orientation.run, frame=frame)
+    run = dataclasses.replace(orientation.run, blocks=FrameBlocks(frame))
     spec = passing.unit_type.measurand
     hole = analysis.analyse_run(run, passing.calibration.fit, spec.processing, orientation.excluded)
     assert math.isnan(hole.evaluation.whole.compensated.drift_pp_dph)
@@ -344,6 +349,42 @@ def test_the_report_lists_the_runs_that_fitted_and_the_runs_that_verify(unit, in
     text = flat(pages_text(content))
     assert flat(f"{unit['fitted'].name}thermal_sweepsweepfitted the calibration: shown, not judged") in text
     assert flat(f"{unit['sweep'].name}thermal_sweepsweepverification: judged") in text
+
+
+def test_a_run_shown_not_judged_is_reported_from_its_blocks_and_never_held_whole(unit):
+    """The calibration's own sweep (a long run, often) is analysed, drawn and held against its coverage
+    from its row blocks: its whole frame is never made, and its temperature traces and the temperatures
+    its valid rows reached are those of the whole frame."""
+    content = content_of(read_inputs([unit["fitted"], unit["sweep"], unit["orientation"]], unit["calibration"]))
+    pages_text(content)
+    fitted = next(a for a in content.analyses if a.run.name == unit["fitted"].name)
+    judged = next(a for a in content.analyses if a.run.name == unit["sweep"].name)
+    assert "frame" not in vars(fitted.run) and "frame" in vars(judged.run)   # its measurands need every row
+    frame = comp.load(unit["fitted"])
+    for sensor in TEMPERATURE_COLUMNS:
+        for got, expected in zip(fitted.temperatures.traces[sensor], hours_trace(frame["time_s"], frame[sensor]),
+                                 strict=True):
+            np.testing.assert_array_equal(got, expected)
+        reached = frame[sensor][valid_rows(frame)]
+        assert fitted.temperatures.reached_c[sensor] == (reached.min(), reached.max())
+
+
+def test_a_report_with_the_temporary_folder_full_exits_6_naming_tmpdir(unit, tmp_path):
+    """The runs' rows wait in TMPDIR while they are analysed: a folder that refuses them (a 128 KiB file
+    size limit, as a full disk refuses a write) is named in one error line, and no report is written."""
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    script = ("import resource, signal, sys\n"
+              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+              "resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 17, 1 << 17))\n"
+              "from bench.cli import main\n"
+              f"sys.exit(main(['report', {str(unit['sweep'])!r}, '--calibration', {str(unit['calibration'])!r}, "
+              f"'--out', {str(tmp_path / 'report.pdf')!r}]))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          env={**os.environ, "TMPDIR": str(scratch)}, timeout=120)
+    assert done.returncode == 6, done.stderr
+    assert "set TMPDIR to a folder with room" in done.stderr and "software error" not in done.stderr
+    assert not (tmp_path / "report.pdf").exists() and list(scratch.iterdir()) == []
 
 
 def test_the_setup_uncertainties_come_from_the_recording_else_from_the_defaults(inputs, passing, tmp_path):

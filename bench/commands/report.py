@@ -31,6 +31,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from compensation.row_file import ScratchError
     from reports.acceptance import ReportInputError, write_report
     from reports.summary import write_summary
     try:
@@ -39,6 +40,9 @@ def run(args: argparse.Namespace) -> int:
     except ReportInputError as bad:
         print(f"error: {bad}", file=sys.stderr)
         return ExitCode.BAD_INPUT
+    except ScratchError as failure:   # the runs' rows wait in TMPDIR while they are analysed
+        print(f"error: {failure}", file=sys.stderr)
+        return ExitCode.ERROR
     try:
         summary = write_summary(outcome)
     except OSError as failure:

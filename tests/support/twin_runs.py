@@ -15,6 +15,7 @@ import pandas as pd
 from compensation.load import ChamberProfile
 from compensation.measurands import SetupUncertainty
 from compensation.schema import META_BENCH, META_GYRO, META_PROCEDURE, META_UNIT
+from compensation.streamed_inputs import FrameBlocks
 from drivers.sim import offline
 from reports.content import Calibration
 from reports.runs import PlannedStep, Progress, Run, TracedFile
@@ -56,8 +57,8 @@ def twin_run(frame: pd.DataFrame, name: str, procedure: str, acceptance: str) ->
     progress = Progress(journal=True, steps=len(steps), plan=steps, done=frozenset(s.index for s in steps),
                         status="completed", message="")
     return Run(folder=Path(name), acceptance=(acceptance,), files=(TracedFile("recording", recording, digest),),
-               frame=data, started_s=0.0, ended_s=float(frame["time_s"].iloc[-1]), notes=(), duration_scale=1.0,
-               progress=progress, setup=SetupUncertainty(), setup_recorded=())
+               blocks=FrameBlocks(data), started_s=0.0, ended_s=float(frame["time_s"].iloc[-1]), notes=(),
+               duration_scale=1.0, progress=progress, setup=SetupUncertainty(), setup_recorded=())
 
 
 def calibration_of(fit, runs: list[Run]) -> Calibration:
