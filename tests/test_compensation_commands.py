@@ -2,9 +2,6 @@
 
 import argparse
 import json
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
@@ -13,6 +10,7 @@ import pytest
 from bench.commands import apply as apply_command
 from bench.commands import fit as fit_command
 from compensation.synthetic import model4_run
+from tests.support.full_scratch import bench_with_full_tmpdir
 from tests.support.recorded_runs import write_calibration_from, write_sweep
 
 
@@ -209,13 +207,7 @@ def test_an_interrupted_apply_leaves_no_half_file(calibration, csvs, tmp_path, m
 def test_fit_with_the_temporary_folder_full_exits_6_naming_it_and_tmpdir(csvs, tmp_path) -> None:
     """The fit keeps its stacked rows in TMPDIR: a folder that refuses them (here a 128 KiB file size
     limit, as a full disk refuses a write) is named in one error line, not a crash."""
-    script = ("import resource, signal, sys\n"
-              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
-              "resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 17, 1 << 17))\n"
-              "from bench.cli import main\n"
-              f"sys.exit(main(['fit', {str(csvs[0])!r}, '--model', '3', '--out', {str(tmp_path / 'c.json')!r}]))\n")
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          env={**os.environ, "TMPDIR": str(tmp_path)}, timeout=120)
+    done = bench_with_full_tmpdir(["fit", csvs[0], "--model", "3", "--out", tmp_path / "c.json"], tmp_path)
     assert done.returncode == 6, done.stderr
     assert "error: " in done.stderr and "cannot write the rows kept on disk" in done.stderr
     assert "set TMPDIR to a folder with room" in done.stderr and "software error" not in done.stderr
@@ -230,14 +222,7 @@ def test_apply_of_a_recording_with_the_temporary_folder_full_exits_6_naming_tmpd
     calibration = write_calibration_from(run, tmp_path / "calibration.json", model="3")
     scratch = tmp_path / "tmp"
     scratch.mkdir()
-    script = ("import resource, signal, sys\n"
-              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
-              "resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 17, 1 << 17))\n"
-              "from bench.cli import main\n"
-              f"sys.exit(main(['apply', {str(calibration)!r}, {str(run)!r}, "
-              f"'--out', {str(tmp_path / 'out.csv')!r}]))\n")
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          env={**os.environ, "TMPDIR": str(scratch)}, timeout=120)
+    done = bench_with_full_tmpdir(["apply", calibration, run, "--out", tmp_path / "out.csv"], scratch)
     assert done.returncode == 6, done.stderr
     assert "set TMPDIR to a folder with room" in done.stderr and "software error" not in done.stderr
     assert not (tmp_path / "out.csv").exists() and list(scratch.iterdir()) == []

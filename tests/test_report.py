@@ -10,10 +10,7 @@ pypdf (pages, text, plots, the `bench report` exit status and summary).
 import dataclasses
 import json
 import math
-import os
 import re
-import subprocess
-import sys
 import warnings
 from dataclasses import replace
 from datetime import UTC, datetime
@@ -41,6 +38,7 @@ from reports.pdf import STYLE, Document
 from reports.runs import read_run
 from reports.unit_types import UnitTypeError, load_unit_types
 from reports.verdict import RequirementResult, Verdict, unit_verdict
+from tests.support.full_scratch import bench_with_full_tmpdir
 from tests.support.recorded_runs import write_calibration_from, write_orientation, write_run, write_sweep
 
 ISSUED = datetime(2026, 12, 13, 9, 0, tzinfo=UTC)
@@ -374,14 +372,8 @@ def test_a_report_with_the_temporary_folder_full_exits_6_naming_tmpdir(unit, tmp
     size limit, as a full disk refuses a write) is named in one error line, and no report is written."""
     scratch = tmp_path / "tmp"
     scratch.mkdir()
-    script = ("import resource, signal, sys\n"
-              "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
-              "resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 17, 1 << 17))\n"
-              "from bench.cli import main\n"
-              f"sys.exit(main(['report', {str(unit['sweep'])!r}, '--calibration', {str(unit['calibration'])!r}, "
-              f"'--out', {str(tmp_path / 'report.pdf')!r}]))\n")
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          env={**os.environ, "TMPDIR": str(scratch)}, timeout=120)
+    done = bench_with_full_tmpdir(["report", unit["sweep"], "--calibration", unit["calibration"],
+                                   "--out", tmp_path / "report.pdf"], scratch)
     assert done.returncode == 6, done.stderr
     assert "set TMPDIR to a folder with room" in done.stderr and "software error" not in done.stderr
     assert not (tmp_path / "report.pdf").exists() and list(scratch.iterdir()) == []
