@@ -124,8 +124,8 @@ def read_run(folder: Path) -> Run:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", comp.LoadWarning)
         try:
-            files, name = recording_of(folder)
-            blocks = RecordingBlocks(files, name=name)
+            recording, name = recording_of(folder)
+            blocks = RecordingBlocks(recording, name=name)
         except comp.LoadError as e:
             raise RunFolderError(str(e)) from None
     attrs = blocks.attrs
