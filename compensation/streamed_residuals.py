@@ -37,21 +37,27 @@ EVERY, WINDOW = "every", "window"   # windows besides the segments' (keys of Res
 OUTSIDE_GROUP, WINDOW_GROUP = 0, 1  # valid rows filtered apart: outside the window, and in it
 
 
-def bias_pass(blocks: Iterable[pd.DataFrame], fit: Fit | None, inputs: FilteredInputs | None, bias_tc: RowFile,
-              per_segment: bool) -> dict[str, dict[int, float]]:
-    """B_TC of every row into `bias_tc` (zero without a fit); with Omega_0 estimated per segment
-    (`per_segment`), per side the segment means of the valid rows' rate and rate - B_TC that
-    `omega0_of` reads (empty otherwise)."""
+BiasOf = Callable[[pd.DataFrame, int], np.ndarray]   # B_TC of a block of the run's rows from a row, deg/h
+
+
+def bias_of(fit: Fit | None, inputs: FilteredInputs | None) -> BiasOf:
+    """B_TC of any block from the run's filtered model inputs (zero without a fit): computed where it
+    is used rather than kept, as it costs about what reading it back would."""
+    if fit is None:
+        return lambda block, start: np.zeros(len(block))
+    return lambda block, start: fit.bias_tc_of(inputs.of(block, start))
+
+
+def segment_means(blocks: Iterable[pd.DataFrame], bias: BiasOf) -> dict[str, dict[int, float]]:
+    """Per side the segment means of the valid rows' rate and rate - B_TC that `omega0_of` reads when
+    Omega_0 is estimated per segment."""
     sums: dict[str, dict[int, list[float]]] = {side: {} for side in SIDES}
     start = 0
     for block in blocks:
-        bias = fit.bias_tc_of(inputs.of(block, start)) if fit is not None else np.zeros(len(block))
-        bias_tc.append(bias)
+        b = bias(block, start)
         start += len(block)
-        if not per_segment:
-            continue
         rate, mask, seg = column(block, "rate_dph"), valid_rows(block), segments(block)
-        for side, values in zip(SIDES, (rate, rate - bias), strict=True):
+        for side, values in zip(SIDES, (rate, rate - b), strict=True):
             _sum_by_segment(sums[side], values[mask], seg[mask])
     return {side: {label: total / count for label, (total, count) in by_segment.items()}
             for side, by_segment in sums.items()}
@@ -137,7 +143,8 @@ class RunResiduals:
     segment's and every valid row's metrics, Omega_0 and coverage per segment, and the filtered rows
     read back in blocks (`filtered()`) for figures.
 
-    `blocks`: the run's row blocks, re-iterable (read four times; three without a fit). `excluded`:
+    `blocks`: the run's row blocks, re-iterable (read three times, two without a fit, one more when
+    Omega_0 is estimated per segment). `excluded`:
     segment labels left out of the window (the report), filtered apart from it; None: the window is
     every valid row, in or out of a segment (`bench apply`'s whole run). `write`: given each block's
     output rows (compensation.apply.compensated_table) as they are made. `measured=False`: the
@@ -168,13 +175,11 @@ class RunResiduals:
         self.segment_starts_s = shape.starts_by_label()
         self.valid_s_by_segment = shape.valid_s_by_label(self.rate_hz)
         self.valid_span_s = shape.valid_span_s
-        bias_tc = self._file(RowFile(workdir, "bias_tc-"))
-        per_segment = processing.omega0 == "segment"
-        if fit is None:
-            means = bias_pass(blocks, None, None, bias_tc, per_segment)
-        else:
-            with FilteredInputs(blocks, fit.processing, self.row_dt_s, workdir) as inputs:
-                means = bias_pass(blocks, fit, inputs, bias_tc, per_segment)
+        inputs = (self._file(FilteredInputs(blocks, fit.processing, self.row_dt_s, workdir))
+                  if fit is not None else None)
+        bias = bias_of(fit, inputs)
+        means = (segment_means(blocks, bias) if processing.omega0 == "segment"
+                 else {side: {} for side in SIDES})
         group_dt = {g: nominal_step(steps.median(positive_only=True))
                     for g, steps in shape.groups.items() if steps.rows > 1}
         self._sides = {side: self._file(Residual(processing.lowpass, group_dt, self.dt_s, workdir, measured,
@@ -182,7 +187,9 @@ class RunResiduals:
         self._time = self._file(RowFile(workdir, "time-"))
         self._runs: list[list[int]] = []   # [valid row, group, group row, rows, segment] of consecutive rows
         self._group_rows = {OUTSIDE_GROUP: 0, WINDOW_GROUP: 0}
-        omega0 = _residual_pass(blocks, processing, bias_tc, means, shape, self, write)
+        omega0 = _residual_pass(blocks, processing, bias, means, shape, self, write)
+        if inputs is not None:
+            inputs.close()   # read by now: their files need not wait for close()
         # NaN where a segment's valid rows have no Omega_0 (as nanmean of none)
         self.omega0_by_segment = {label: omega0[n][0] / omega0[n][1] if n in omega0 else np.nan
                                   for n, label in self.labels.items() if shape.valid_counts.get(n)}
@@ -261,7 +268,7 @@ class RunResiduals:
         self.close()
 
 
-def _residual_pass(blocks: Iterable[pd.DataFrame], processing: Processing, bias_tc: RowFile, means: dict,
+def _residual_pass(blocks: Iterable[pd.DataFrame], processing: Processing, bias_of: BiasOf, means: dict,
                    shape: "_Survey", out: RunResiduals,
                    write: Callable[[pd.DataFrame], None] | None) -> dict[int, list[float]]:
     """Both residuals of every valid row into `out`, every row's output to `write`; returns per
@@ -269,9 +276,8 @@ def _residual_pass(blocks: Iterable[pd.DataFrame], processing: Processing, bias_
     omega0: dict[int, list[float]] = {}
     start = 0
     for block in blocks:
-        stop = start + len(block)
-        bias = bias_tc[start:stop]
-        start = stop
+        bias = bias_of(block, start)
+        start += len(block)
         rate, mask, seg = column(block, "rate_dph"), valid_rows(block), segments(block)
         comp_reference = omega0_of(block, processing, means["compensated"])
         if write is not None:
