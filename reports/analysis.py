@@ -84,7 +84,7 @@ def analyse_run(run: Run, fit: comp.Fit | None, processing: comp.Processing,
                            omega0_by_segment=r.omega0_by_segment, segment_starts_s=r.segment_starts_s,
                            raw_adev=r.allan("raw"), comp_adev=comp_adev,
                            comp_noise=_noise_fit(run, comp_adev, r.rate_hz),
-                           temperatures=run_temperatures(run.blocks, len(run.blocks), r.row_dt_s))
+                           temperatures=run_temperatures(run.blocks, r.row_dt_s))
 
 
 def _noise_fit(run: Run, adev: comp.AllanDeviation, rate_hz: float) -> NoiseFit | NoiseFitError:

@@ -4,13 +4,13 @@ the whole column) and its least and greatest reading over the valid rows (the co
 temperatures reached), so neither needs the run's frame held.
 """
 
-from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from compensation.inputs import TEMPERATURE_COLUMNS, valid_rows
+from compensation.recording_blocks import RecordingBlocks
+from compensation.streamed_inputs import FrameBlocks
 from reports.decimate import StreamedTrace
 
 
@@ -21,10 +21,10 @@ class RunTemperatures:
                                                        # (NaN, NaN: no finite reading there)
 
 
-def run_temperatures(blocks: Iterable[pd.DataFrame], rows: int, dt_s: float) -> RunTemperatures:
-    """`rows`: the run's row count; `dt_s`: the nominal step of every row (sample_interval of its
-    time column), which fixes where the traces break at gaps."""
-    traces = {sensor: StreamedTrace(rows, dt_s) for sensor in TEMPERATURE_COLUMNS}
+def run_temperatures(blocks: RecordingBlocks | FrameBlocks, dt_s: float) -> RunTemperatures:
+    """`dt_s`: the nominal step of every row (sample_interval of its time column), which fixes where
+    the traces break at gaps."""
+    traces = {sensor: StreamedTrace(len(blocks), dt_s) for sensor in TEMPERATURE_COLUMNS}
     low = dict.fromkeys(TEMPERATURE_COLUMNS, np.inf)
     high = dict.fromkeys(TEMPERATURE_COLUMNS, -np.inf)
     for block in blocks:
