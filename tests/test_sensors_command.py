@@ -72,7 +72,7 @@ def test_the_placement_demo_runs_three_static_runs_on_the_logger_bench_and_ranks
     assert main(["demo", "--placement", "--config", str(bench), "--runs-dir", str(tmp_path / "runs"),
                  "--duration-scale", "0.05", "--speed", "3000"]) == 0
     printed = capsys.readouterr().out
-    folders = sorted((tmp_path / "runs").glob("*/*_sensor_placement"))
+    folders = sorted((tmp_path / "runs").glob("*/*_sensor_placement*"))   # a run started in the same second: -2
     assert len(folders) == 3 and printed.count("== bench run procedures/sensor_placement.yaml") == 3
     ranking = json.loads((folders[-1] / "sensors.json").read_text())
     assert {c["channel"] for c in ranking["channels"]} >= {"anode", "cathode", "mount", "housing_top"}
