@@ -2,12 +2,13 @@
 
 The unit is as benchmarks/bench_report.py writes it, but with a long fitted sweep: by default 684 h
 of operating time at the loader's 1 Hz bins (2,462,400 rows, the size of benchmarks/long_csv.py's
-file), a 4 h verification sweep and a 4+4 run, written by the real recorder with fixed seeds (not
-timed; minutes). `bench report` then runs in a fresh process; the figures are its wall and CPU
-time and its peak resident memory, beside the peak of a process that only imports what it does.
+file), a verification sweep (4 h by default; as long as the fitted one to measure a long judged run)
+and a 4+4 run, written by the real recorder with fixed seeds (not timed; minutes). `bench report`
+then runs in a fresh process; the figures are its wall and CPU time and its peak resident memory,
+beside the peak of a process that only imports what it does.
 
-    .venv/bin/python benchmarks/bench_report_long.py [--sweep-hours 684] [--unit DIR]
-      --unit DIR: write the unit there, or reuse the one already there
+    .venv/bin/python benchmarks/bench_report_long.py [--sweep-hours 684] [--verification-hours 4] [--unit DIR]
+      --unit DIR: write the unit there, or reuse the one already there (written with the same hours)
 """
 
 import argparse
@@ -24,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 BENCH = [sys.executable, "-c", "import sys; from bench.cli import main; sys.exit(main())"]
 
 
-def write_unit(unit: Path, sweep_hours: float) -> tuple[list[Path], Path]:
+def write_unit(unit: Path, sweep_hours: float, verification_hours: float = 4.0) -> tuple[list[Path], Path]:
     """The unit's run folders and calibration under `unit` (kept when already written)."""
     runs_dir, calibration = unit / "runs", unit / "calibration.json"
     if not calibration.exists():
@@ -32,7 +33,7 @@ def write_unit(unit: Path, sweep_hours: float) -> tuple[list[Path], Path]:
 
         t0 = time.perf_counter()
         fitted = write_sweep(runs_dir, hours=sweep_hours, sample_rate_hz=1.0, seed=3, stamp="20261212T120000Z")
-        write_sweep(runs_dir, hours=4.0, sample_rate_hz=1.0)
+        write_sweep(runs_dir, hours=verification_hours, sample_rate_hz=1.0)
         write_orientation(runs_dir, sample_rate_hz=1.0)
         write_calibration_from(fitted, calibration)
         print(f"wrote the unit in {time.perf_counter() - t0:.0f} s (not timed)")
@@ -63,12 +64,12 @@ def unit_arguments(description: str) -> argparse.ArgumentParser:
     return parser
 
 
-def written_unit(unit: Path, sweep_hours: float) -> tuple[list[Path], Path]:
+def written_unit(unit: Path, sweep_hours: float, verification_hours: float = 4.0) -> tuple[list[Path], Path]:
     """write_unit's, the unit written by a child: Linux keeps a process's peak RSS across fork and
     exec, so a parent that held the unit's frames would floor every later child's ru_maxrss at that peak."""
     subprocess.run([sys.executable, __file__, "--unit", str(unit), "--sweep-hours", str(sweep_hours),
-                    "--write-only"], check=True)
-    return write_unit(unit, sweep_hours)
+                    "--verification-hours", str(verification_hours), "--write-only"], check=True)
+    return write_unit(unit, sweep_hours, verification_hours)
 
 
 def fitted_sweep(runs: list[Path]) -> Path:
@@ -78,13 +79,16 @@ def fitted_sweep(runs: list[Path]) -> Path:
 
 def main() -> int:
     parser = unit_arguments(__doc__)
+    parser.add_argument("--verification-hours", type=float, default=4.0,
+                        help="the judged verification sweep's operating time, h")
     parser.add_argument("--write-only", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.write_only:
-        write_unit(args.unit, args.sweep_hours)
+        write_unit(args.unit, args.sweep_hours, args.verification_hours)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
-        runs, calibration = written_unit(args.unit or Path(tmp) / "unit", args.sweep_hours)
+        runs, calibration = written_unit(args.unit or Path(tmp) / "unit", args.sweep_hours,
+                                         args.verification_hours)
         _, _, _, imports_mb = measured([sys.executable, "-c", "import bench.cli, reports.acceptance, "
                                         "reports.sections, compensation"])
         out = Path(tmp) / "report.pdf"
@@ -94,7 +98,8 @@ def main() -> int:
         print(result.stdout + result.stderr, file=sys.stderr)
         return 1
     print(result.stdout.strip().splitlines()[-1])
-    print(f"bench report, {len(runs)} runs (fitted sweep {args.sweep_hours:g} h at 1 Hz): {wall:.1f} s wall, "
+    print(f"bench report, {len(runs)} runs (fitted sweep {args.sweep_hours:g} h, verification sweep "
+          f"{args.verification_hours:g} h, at 1 Hz): {wall:.1f} s wall, "
           f"{cpu:.1f} s CPU, peak RSS {peak_mb:.0f} MB (the imports alone: {imports_mb:.0f} MB)")
     return 0
 

@@ -11,9 +11,8 @@ metric), the calibration only supplies B_TC (computed with the calibration's own
 - Omega_0: site latitude, fixture tilt and table azimuth offset by their standard uncertainties.
 """
 
-import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,18 +89,18 @@ class RunResidual:
         self.segments = segments(frame)[self.valid]
         self._rate = frame["rate_dph"].to_numpy(dtype=np.float64)[self.valid]
         self.omega0 = frame["omega0_dph"].to_numpy(dtype=np.float64)[self.valid]
-        self._design = self._design_of(frame)
-        self._k = np.array([c.value for c in fit.coefficients] if fit is not None else [])
-        self.residual = self._rate - self.omega0 - self._design @ self._k
+        self._bias = self._bias_tc(frame)
+        self.residual = self._rate - self.omega0 - self._bias
         self.smooth = filtered(self.time_s, self.residual, processing.lowpass)
         dwells = [self.segments == label for label in np.unique(self.segments) if label >= 0]
         self.noise: NoiseModel = noise or residual_noise_model(self.residual, self.dt_s, pulse_weight_arcsec, dwells)
 
-    def _design_of(self, frame: pd.DataFrame) -> np.ndarray:
-        """B_TC's design as the calibration defines it (its own sensor filter), on the valid rows."""
+    def _bias_tc(self, frame: pd.DataFrame) -> np.ndarray:
+        """B_TC as the calibration defines it (its own sensor filter) on the valid rows; 0 without one.
+        B_TC, not the design: a long run's design would be six times its residual in memory."""
         if self.fit is None:
-            return np.zeros((int(self.valid.sum()), 0))
-        return self.fit.model.design(model_inputs(frame, self.fit.processing), self.fit.warmup)[self.valid]
+            return np.zeros(int(self.valid.sum()))
+        return self.fit.bias_tc(frame)[self.valid]
 
     # --- metrics over the residual's valid rows ---------------------------------------------
 
@@ -142,74 +141,77 @@ class RunResidual:
 
     def measure_all(self, metrics: dict[str, Metric], seed: int = 0) -> dict[str, Measurement]:
         """Several metrics of this residual with their budgets, sharing the Monte Carlo noise records
-        and the perturbed residuals (what costs time), so a run's judged values are computed at once."""
+        and the perturbed residuals (what costs time), so a run's judged values are computed at once.
+        Each perturbed residual is made once, read by every metric, and let go: a long run holds one
+        at a time."""
         values = {name: metric(self.residual) for name, metric in metrics.items()}
-        finite = [name for name, value in values.items() if math.isfinite(value)]
+        finite = {name: metrics[name] for name, value in values.items() if math.isfinite(value)}
         noise = dict(zip(finite, monte_carlo_noise_batch(
-            [lambda x, m=metrics[name]: m(self.smooth + x) for name in finite], self.noise,
+            [lambda x, m=metric: m(self.smooth + x) for metric in finite.values()], self.noise,
             len(self.residual), self.dt_s, seed=seed), strict=True))
+        cov, steps = self._coefficient_covariance()
+        moved = _changes(finite, values, self._coefficient_moves(steps))
+        shifted = _changes(finite, values, self._temperature_residuals())
+        omega0 = _changes(finite, values, self._omega0_residuals())
         out = {}
-        for name, metric in metrics.items():
-            value = values[name]
-            if name not in noise:
+        for name, value in values.items():
+            if name not in finite:
                 out[name] = Measurement(name, value, Budget((), math.nan))
                 continue
             floor, u_noise = noise[name]
+            changes = iter(moved[name])   # one per coefficient of non-zero step, in order
+            jacobian = np.array([next(changes) / step if step > 0 else 0.0 for step in steps])
+            u_coefficients = float(np.sqrt(max(jacobian @ cov @ jacobian, 0.0)))
             components = (Component("noise of the unit (ARW, bias instability, quantization)", u_noise,
                                     "Monte Carlo of the noise model fitted to this residual (GUM S1)"),
-                          Component("calibration coefficients", self._u_coefficients(metric, value),
+                          Component("calibration coefficients", u_coefficients,
                                     "J C J^T, covariance from the calibration file"),
-                          Component("temperature sensors", _rss(metric, value, self._temperature_residuals),
+                          Component("temperature sensors", _rss(shifted[name]),
                                     f"each sensor shifted by {self.setup.temperature_c:g} degC since the "
                                     "calibration (type B)"),
-                          Component("Omega_0 (latitude, tilt, azimuth)",
-                                    _rss(metric, value, self._omega0_residuals), self._omega0_method))
-            out[name] = Measurement(name, value, Budget(components, floor - metric(self.smooth)))
+                          Component("Omega_0 (latitude, tilt, azimuth)", _rss(omega0[name]), self._omega0_method))
+            out[name] = Measurement(name, value, Budget(components, floor - finite[name](self.smooth)))
         return out
 
-    @functools.cached_property
-    def _coefficient_steps(self) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-        """The covariance, one standard error per coefficient, and the residual with each coefficient
-        moved by its step: the finite differences of J."""
+    def _coefficient_covariance(self) -> tuple[np.ndarray, np.ndarray]:
+        """The calibration's covariance and one standard error per coefficient (J's finite-difference
+        steps); empty without a fit."""
         if self.fit is None:
-            return np.zeros((0, 0)), np.zeros(0), []
+            return np.zeros((0, 0)), np.zeros(0)
         cov = self.fit.covariance
         if cov is None:
             cov = np.diag([c.stderr ** 2 for c in self.fit.coefficients])
-        steps = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-        return cov, steps, [self.residual - self._design[:, i] * step for i, step in enumerate(steps)]
+        return cov, np.sqrt(np.clip(np.diag(cov), 0.0, None))
 
-    def _u_coefficients(self, metric: Metric, base: float) -> float:
-        cov, steps, moved = self._coefficient_steps
-        jacobian = np.array([(metric(r) - base) / step if step > 0 else 0.0
-                             for r, step in zip(moved, steps, strict=True)])
-        return float(np.sqrt(max(jacobian @ cov @ jacobian, 0.0)))
+    def _coefficient_moves(self, steps: np.ndarray) -> Iterator[np.ndarray]:
+        """The residual with each coefficient of non-zero step moved by its step, one at a time."""
+        if self.fit is None:
+            return
+        inputs = model_inputs(self.frame, self.fit.processing)
+        for term, step in zip(self.fit.model.terms, steps, strict=True):
+            if step > 0:
+                yield self.residual - term.feature(inputs, self.fit.warmup)[self.valid] * step
 
-    @functools.cached_property
-    def _temperature_residuals(self) -> list[np.ndarray]:
+    def _temperature_residuals(self) -> Iterator[np.ndarray]:
         """The residual with each temperature sensor the calibration uses offset by its standard uncertainty
         (none without a fit: the raw residual reads no sensor)."""
         if self.fit is None:
-            return []
-        out = []
+            return
         p = self.fit.processing
         for sensor in dict.fromkeys((p.model1_sensor, *p.dt_pair, p.housing_sensor)):
             shifted = self.frame.assign(**{sensor: self.frame[sensor] + self.setup.temperature_c})
-            out.append(self._rate - self.omega0 - self._design_of(shifted) @ self._k)
-        return out
+            yield self._rate - self.omega0 - self._bias_tc(shifted)
 
-    @functools.cached_property
-    def _omega0_residuals(self) -> list[np.ndarray]:
+    def _omega0_residuals(self) -> Iterator[np.ndarray]:
         """The residual with Omega_0 recomputed from each geometry input offset by its standard uncertainty."""
         if "outer_deg" not in self.frame:
-            return []   # no table read-back: Omega_0 given as a column, its uncertainty not known here
+            return   # no table read-back: Omega_0 given as a column, its uncertainty not known here
         outer = self.frame["outer_deg"].to_numpy(dtype=np.float64)[self.valid]
         inner = self.frame["inner_deg"].to_numpy(dtype=np.float64)[self.valid]
         s = self.setup
-        return [self._rate - earth.earth_rate_projection(outer + d_outer, inner, self.latitude_deg + d_lat,
-                                                         self.tilt_deg + d_tilt) - self._design @ self._k
-                for d_outer, d_lat, d_tilt in ((s.azimuth_deg, 0.0, 0.0), (0.0, s.latitude_deg, 0.0),
-                                               (0.0, 0.0, s.tilt_deg))]
+        for d_outer, d_lat, d_tilt in ((s.azimuth_deg, 0.0, 0.0), (0.0, s.latitude_deg, 0.0), (0.0, 0.0, s.tilt_deg)):
+            yield self._rate - earth.earth_rate_projection(outer + d_outer, inner, self.latitude_deg + d_lat,
+                                                           self.tilt_deg + d_tilt) - self._bias
 
     @property
     def _omega0_method(self) -> str:
@@ -220,6 +222,16 @@ class RunResidual:
                 f"u(azimuth) {s.azimuth_deg:g} deg (type B)")
 
 
-def _rss(metric: Metric, base: float, residuals: list[np.ndarray]) -> float:
-    """Root sum of squares of the metric's changes over independently perturbed residuals."""
-    return math.sqrt(sum((metric(r) - base) ** 2 for r in residuals))
+def _changes(metrics: dict[str, Metric], base: dict[str, float],
+             residuals: Iterable[np.ndarray]) -> dict[str, list[float]]:
+    """Each metric's change from its `base` value over each of `residuals` (made one at a time)."""
+    out: dict[str, list[float]] = {name: [] for name in metrics}
+    for residual in residuals:
+        for name, metric in metrics.items():
+            out[name].append(metric(residual) - base[name])
+    return out
+
+
+def _rss(changes: list[float]) -> float:
+    """Root sum of squares of a metric's changes over independently perturbed residuals."""
+    return math.sqrt(sum(change ** 2 for change in changes))
