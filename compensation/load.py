@@ -882,7 +882,7 @@ def _add_omega0(frame: pd.DataFrame, bench_t: np.ndarray, tb: np.ndarray, site: 
     """Each bin's table read-back (held until the next) and the Earth rate it sees, worked out once
     per read-back and picked per bin: elementwise, so the same numbers, and a run polled less often
     than it is binned (the 684 h benchmark unit: every 10 s) makes a fraction of the temporaries."""
-    i = np.clip(np.searchsorted(tb[:, 0], bench_t, side="right") - 1, 0, len(tb) - 1)
+    i = np.clip(count_at_or_below(tb[:, 0], bench_t) - 1, 0, len(tb) - 1)
     frame["outer_deg"], frame["inner_deg"] = tb[i, 1], tb[i, 2]   # read-back, for Omega_0's budget
     frame["outer_rate_dps"] = tb[i, 3]   # read-back, held: a rate plateau's input (scale factor)
     frame["omega0_dph"] = earth.earth_rate_projection(tb[:, 1], tb[:, 2], *site)[i]
@@ -899,10 +899,22 @@ def _table_moving(bench_t: np.ndarray, tb: np.ndarray, bin_s: float) -> np.ndarr
     reach = 0.5 * bin_s + MOVE_MARGIN_S
     for a in range(0, len(bench_t), _FRAME_CHUNK_ROWS):
         t = bench_t[a:a + _FRAME_CHUNK_ROWS]
-        first = np.maximum(np.searchsorted(tb[:, 0], t - reach, side="right") - 1, 0)
-        last = np.searchsorted(tb[:, 0], t + reach, side="right")
+        first = np.maximum(count_at_or_below(tb[:, 0], t - reach) - 1, 0)
+        last = count_at_or_below(tb[:, 0], t + reach)
         moving[a:a + len(t)] = seen[last] - seen[first] > 0
     return moving
+
+
+def count_at_or_below(edges: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """np.searchsorted(edges, x, side="right") of sorted `edges`: how many are <= each x. When x is
+    in order too, as a file's bins are, by one search per edge within x's range rather than one per
+    x: the same integers, a fraction of the searches (each bin is looked up against the table's and
+    the sensors' read-backs on every pass over a run)."""
+    if len(x) < 2 or not (x[1:] >= x[:-1]).all():   # out of order, or NaN: row by row
+        return np.searchsorted(edges, x, side="right")
+    below = int(np.searchsorted(edges, x[0], side="right"))   # counted for every x
+    inner = edges[below:np.searchsorted(edges, x[-1], side="right")]
+    return below + np.cumsum(np.bincount(np.searchsorted(x, inner, side="left"), minlength=len(x)))
 
 
 def _intervals(events: list, opens: tuple[str, ...], closes: tuple[str, ...]) -> list[tuple[float, float]]:

@@ -10,7 +10,7 @@ import pytest
 import compensation as comp
 from bench.recording.recorder import Recorder
 from compensation import earth
-from compensation.load import _json_message, load_mcap
+from compensation.load import _json_message, count_at_or_below, load_mcap
 from compensation.recording_blocks import RecordingBlocks
 from compensation.schema import META_BENCH, META_GYRO, META_UNIT
 from compensation.synthetic import model4_run
@@ -384,3 +384,17 @@ def test_a_non_positive_frame_rate_is_refused_naming_it(tmp_path) -> None:
     b'{"t":1e400}', b'{"label":"\\ud800"}', b'{"a":1,"b":2,"a":3}', b'{"t":18446744073709551615}'])
 def test_a_json_message_is_read_as_json_loads_reads_it(data) -> None:
     assert repr(_json_message(data)) == repr(json.loads(data))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_each_bin_finds_the_read_back_before_it_as_a_search_row_by_row_would(seed):
+    """The loader looks each bin up among the table's read-backs by merging the two time lines when
+    the bins are in order: the counts are np.searchsorted's, ties and bins outside the read-backs
+    included, and bins out of order (or NaN) are searched row by row."""
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        edges = np.sort(rng.choice(np.arange(40.0), rng.integers(0, 60)))
+        bins = np.sort(rng.choice(np.arange(-5.0, 45.0, 0.5), rng.integers(0, 80)))
+        for x in (bins, bins[::-1], np.where(np.arange(len(bins)) == len(bins) // 2, np.nan, bins)):
+            got = count_at_or_below(edges, x)
+            assert got.dtype == np.intp and np.array_equal(got, np.searchsorted(edges, x, side="right")), (edges, x)
