@@ -64,9 +64,12 @@ def test_written_setpoint_pulls_the_air_toward_it(chamber):
     chamber.write_ramp_rate(3.0)
     chamber.start()
     deadline = time.monotonic() + 3.0   # wall s; 600x clock: 30 bench min
-    while chamber.read_air_temperature() > 0.0 and time.monotonic() < deadline:
+    air = chamber.read_air_temperature()
+    while air > 0.0 and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert -40.0 < chamber.read_air_temperature() <= 0.0
+        air = chamber.read_air_temperature()
+    # the reading that ended the wait: the air sensor's noise (0.02 degC) may put the next one back above 0
+    assert -40.0 < air <= 0.0
     assert chamber.read_setpoint() == -40.0
 
 
