@@ -908,8 +908,8 @@ def _table_moving(bench_t: np.ndarray, tb: np.ndarray, bin_s: float) -> np.ndarr
 def count_at_or_below(edges: np.ndarray, x: np.ndarray) -> np.ndarray:
     """np.searchsorted(edges, x, side="right") of sorted `edges`: how many are <= each x. When x is
     in order too, as a file's bins are, by one search per edge within x's range rather than one per
-    x: the same integers, a fraction of the searches (each bin is looked up against the table's and
-    the sensors' read-backs on every pass over a run)."""
+    x: the same integers, a fraction of the searches (each bin is looked up against the table's
+    read-backs, for Omega_0 and the table's motion, on every pass over a run)."""
     if len(x) < 2 or not (x[1:] >= x[:-1]).all():   # out of order, or NaN: row by row
         return np.searchsorted(edges, x, side="right")
     below = int(np.searchsorted(edges, x[0], side="right"))   # counted for every x
